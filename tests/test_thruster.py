@@ -104,13 +104,14 @@ def test_steady_state_satisfies_motor_and_torque_balance(p):
     np.testing.assert_allclose(resid / (p.K_e * i_motor), 0.0, atol=1e-10)
 
 
-def _rhs(p, u, V, va):
+def _rhs(p, u, V, va, sigma=1.0):
+    """Rotor ODE with the propeller at σ times the motor speed (σ < 1: idling, a slipping hub)."""
     d = float(command_to_duty(u, p))
 
     def f(t, y):
         w = y[0]
         s = 1.0 if w >= 0 else -1.0
-        n = abs(w) / TWO_PI
+        n = sigma * abs(w) / TWO_PI
         kq = p.K_Q_fwd if s > 0 else p.K_Q_rev
         q = s * kq * p.rho * p.D**4 * n * (n * p.D - s * va / p.J0_Q)
         i_m = (d * V - p.K_e * w) / p.R_ohm if d != 0 else 0.0
@@ -129,6 +130,43 @@ def test_rotor_step_is_exact_against_solve_ivp(p, w0, u, va, dt):
     bank.step(0.0, dt, np.full((1, 6), u), np.full((1, 6), va))
     # Closed-form solution vs a tolerance-1e-11 integrator: agreement to 1e-6 rad/s.
     assert abs(bank.omega[0, 0] - ref) < 1e-6 * max(1.0, abs(ref))
+
+
+@pytest.mark.parametrize("slip", [0.5, 0.9])
+@pytest.mark.parametrize("w0,u,va", [(0, 0.6, 0.2), (300, -0.4, 0.1)])
+def test_idling_rotor_is_a_slipping_propeller_against_solve_ivp(p, slip, w0, u, va):
+    # Idling at severity s: the propeller turns at (1 − s) times the motor
+    # (the ODE above with σ = 1 − s), the coupling passing its torque to the motor.
+    dt = 0.05
+    ref = solve_ivp(_rhs(p, u, 13.0, va, 1.0 - slip), (0, dt), [w0], method="LSODA", rtol=1e-11, atol=1e-9).y[0, -1]
+    sched = FaultSchedule((Fault("idling", 0, slip, onset_s=0.0),))
+    bank = ThrusterBank(p, battery=Battery(13.0, 0.0, 0.0), schedules=sched)
+    bank.omega[:] = w0
+    bank.step(0.0, dt, np.full((1, 6), u), np.full((1, 6), va))
+    # Same closed-form-vs-integrator tolerance as the healthy rotor.
+    assert abs(bank.omega[0, 0] - ref) < 1e-6 * max(1.0, abs(ref))
+
+
+@pytest.mark.parametrize("slip", [0.3, 0.6, 0.9])
+def test_idling_thrust_and_load_are_the_healthy_propeller_at_the_slipped_speed(p, slip):
+    # At the motor speed n, an idling thruster's thrust and shaft torque are
+    # exactly those of a healthy propeller turning at (1 − s)·n in the same inflow.
+    u, V, va = np.array([0.3, 0.8, -0.6]), 14.0, 0.25
+    idle = steady_state(p, u, V, va, np.stack([severity_vector("idling", slip)] * 3))
+    n_p = (1.0 - slip) * idle["speed_rps"]
+    sign, a = np.sign(n_p), np.abs(n_p)
+    kt = np.where(sign > 0, p.K_T_fwd, p.K_T_rev)
+    kq = np.where(sign > 0, p.K_Q_fwd, p.K_Q_rev)
+    # The healthy open-water law (module docstring) at n_p; a reverse-running propeller sees −inflow.
+    thrust = sign * kt * p.rho * p.D**3 * a * (a * p.D - sign * va / p.J0_T)
+    torque = sign * kq * p.rho * p.D**4 * a * (a * p.D - sign * va / p.J0_Q)
+    np.testing.assert_allclose(idle["thrust_N"], thrust, rtol=1e-12)
+    np.testing.assert_allclose(idle["torque_Nm"], torque, rtol=1e-12)
+    # Torque balance on the motor: K·I_m = Q + Q_c·sgn ω + B_v·ω with I_m = I/d (supply → motor current).
+    d = command_to_duty(u, p)
+    motor_torque = p.K_e * idle["current_A"] / d
+    load = idle["torque_Nm"] + p.Q_c * np.sign(idle["omega_rad_s"]) + p.B_v * idle["omega_rad_s"]
+    np.testing.assert_allclose(motor_torque, load, rtol=1e-9)
 
 
 def test_bank_converges_to_steady_state_and_large_dt_equals_small(p):

@@ -182,7 +182,7 @@ def test_fault_parameters_1_equals_fault_parameters(p):
     sev[::7] = 0.0
     sev[3::7] = 1.0
     ref = fault_parameters(p, sev)
-    order = ("K", "R", "KT_f", "KT_r", "KQ_f", "KQ_r", "Qc", "Bv")
+    order = ("K", "R", "KT_f", "KT_r", "KQ_f", "KQ_r", "Qc", "Bv", "sigma")
     i = FAULT_KINDS.index
     for row, s in enumerate(sev):
         got = _fault_parameters_1(p, s[i("motor_fault")], s[i("entwined")], s[i("blade_damage")],

@@ -53,7 +53,15 @@ functions of severity s ∈ [0, 1], exactly healthy at s = 0
 * stuck (locked rotor): Q_c ← Q_c + s⁴·Q_lock with Q_lock = 2 N·m, above
   the stall torque at 25 V, so at s = 1 the rotor cannot turn and draws its
   stall current d²V/R.
-* idling (propeller lost or slipping on the shaft): K_T0, K_Q0 ← ·(1 − s).
+* idling (the propeller slips on its shaft: the motor turns, the propeller
+  does not follow): the propeller runs at n_p = σ·n with σ = 1 − s, s the
+  slip fraction, and the coupling carries the propeller's torque Q(n_p) to
+  the motor (a massless hub: same torque on both sides, the power s·Q·ω is
+  heat in the slipping fit). Thrust and load torque are the open-water law
+  at n_p, so in the motor's speed n the n² terms scale by σ² and the inflow
+  terms by σ (the slipping propeller sees a larger advance ratio
+  V_a/(n_p·D)). At s = 1 the propeller stands still: no thrust, no load,
+  the motor runs at its no-load speed.
 
 One vehicle's bank step, telemetry and ``command_for_thrust`` run on plain
 floats (numpy's per-call cost dominates six-element arrays); batches run on
@@ -300,26 +308,29 @@ def fault_parameters(params: ThrusterParams, severities=None) -> dict:
     """Effective physical parameters under faults (arrays over the leading dims
     of ``severities`` (..., len(FAULT_KINDS)); plain floats when None).
 
-    Keys: K, R, KT_f, KT_r, KQ_f, KQ_r, Qc, Bv. The effects are listed in the
-    module docstring; every one is the identity at severity 0.
+    Keys: K, R, KT_f, KT_r, KQ_f, KQ_r, Qc, Bv, sigma (σ = n_p/n, the
+    propeller's share of the motor speed, < 1 only under idling). The
+    effects are listed in the module docstring; every one is the identity at
+    severity 0.
     """
     p = params
     if severities is None:
         return dict(K=p.K_e, R=p.R_ohm, KT_f=p.K_T_fwd, KT_r=p.K_T_rev, KQ_f=p.K_Q_fwd,
-                    KQ_r=p.K_Q_rev, Qc=p.Q_c, Bv=p.B_v)
+                    KQ_r=p.K_Q_rev, Qc=p.Q_c, Bv=p.B_v, sigma=1.0)
     sev = np.asarray(severities, dtype=float)
     i = FAULT_KINDS.index
     motor, ent, blade, stuck, idle = (sev[..., i(k)] for k in
                                       ("motor_fault", "entwined", "blade_damage", "stuck", "idling"))
     keep = 1.0 - MOTOR_FAULT_DEPTH * motor
-    kt_scale = (1.0 - ENTWINED_THRUST_LOSS * ent) * (1.0 - BLADE_THRUST_LOSS * blade) * (1.0 - idle)
-    kq_scale = (1.0 + ENTWINED_TORQUE_GAIN * ent) * (1.0 - BLADE_TORQUE_LOSS * blade) * (1.0 - idle)
+    kt_scale = (1.0 - ENTWINED_THRUST_LOSS * ent) * (1.0 - BLADE_THRUST_LOSS * blade)
+    kq_scale = (1.0 + ENTWINED_TORQUE_GAIN * ent) * (1.0 - BLADE_TORQUE_LOSS * blade)
     return dict(
         K=p.K_e * keep, R=p.R_ohm / keep**2,
         KT_f=p.K_T_fwd * kt_scale, KT_r=p.K_T_rev * kt_scale,
         KQ_f=p.K_Q_fwd * kq_scale, KQ_r=p.K_Q_rev * kq_scale,
         Qc=p.Q_c + STUCK_LOCK_TORQUE_NM * stuck**4,
         Bv=np.full(np.shape(stuck), p.B_v),
+        sigma=1.0 - idle,
     )
 
 
@@ -327,12 +338,15 @@ def fault_parameters(params: ThrusterParams, severities=None) -> dict:
 
 
 def _rotor_coefficients(params, eff, duty, supply_V, sign, inflow):
-    """J_r·dx/dt = −A x² − B x + C for x = sign·ω ≥ 0 (the rotor equation on one side of 0)."""
+    """J_r·dx/dt = −A x² − B x + C for x = sign·ω ≥ 0 (the rotor equation on one side of 0);
+    the propeller torque is taken at its own speed σ·ω."""
     p = params
     KQ = np.where(sign > 0, eff["KQ_f"], eff["KQ_r"])
+    sigma = eff["sigma"]
     on = duty != 0.0  # inside the dead band the bridge is open: no current, no back-EMF load
-    A = np.maximum(KQ * p.rho * p.D**5 / TWO_PI**2, 1e-18)  # floor keeps A > 0 when K_Q → 0
-    B = on * eff["K"] ** 2 / eff["R"] + eff["Bv"] - KQ * p.rho * p.D**4 * (sign * inflow) / (TWO_PI * p.J0_Q)
+    A = np.maximum(KQ * sigma**2 * p.rho * p.D**5 / TWO_PI**2, 1e-18)  # floor keeps A > 0 when K_Q σ² → 0
+    B = (on * eff["K"] ** 2 / eff["R"] + eff["Bv"]
+         - KQ * sigma * p.rho * p.D**4 * (sign * inflow) / (TWO_PI * p.J0_Q))
     C = on * eff["K"] * sign * duty * supply_V / eff["R"] - eff["Qc"]
     return A, B, C
 
@@ -439,8 +453,9 @@ def _outputs(params, eff, omega, duty, supply_V, inflow):
     KT = np.where(sign > 0, eff["KT_f"], eff["KT_r"])
     KQ = np.where(sign > 0, eff["KQ_f"], eff["KQ_r"])
     va = sign * inflow
-    thrust = sign * KT * p.rho * p.D**3 * n * (n * p.D - va / p.J0_T)
-    torque = sign * KQ * p.rho * p.D**4 * n * (n * p.D - va / p.J0_Q)
+    n_p = eff["sigma"] * n  # the propeller's own speed (idling: it slips behind the motor)
+    thrust = sign * KT * p.rho * p.D**3 * n_p * (n_p * p.D - va / p.J0_T)
+    torque = sign * KQ * p.rho * p.D**4 * n_p * (n_p * p.D - va / p.J0_Q)
     on = duty != 0.0
     current = on * duty * (duty * supply_V - eff["K"] * omega) / eff["R"]
     return dict(thrust_N=thrust, torque_Nm=torque, speed_rps=omega / TWO_PI, current_A=current,
@@ -605,12 +620,13 @@ def _command_for_thrust_1(p: ThrusterParams, T, V, va):
 
 
 def _fault_parameters_1(p: ThrusterParams, motor, ent, blade, stuck, idle) -> tuple:
-    """``fault_parameters`` for one thruster: (K, R, KT_f, KT_r, KQ_f, KQ_r, Qc, Bv)."""
+    """``fault_parameters`` for one thruster: (K, R, KT_f, KT_r, KQ_f, KQ_r, Qc, Bv, sigma)."""
     keep = 1.0 - MOTOR_FAULT_DEPTH * motor
-    kt_scale = (1.0 - ENTWINED_THRUST_LOSS * ent) * (1.0 - BLADE_THRUST_LOSS * blade) * (1.0 - idle)
-    kq_scale = (1.0 + ENTWINED_TORQUE_GAIN * ent) * (1.0 - BLADE_TORQUE_LOSS * blade) * (1.0 - idle)
+    kt_scale = (1.0 - ENTWINED_THRUST_LOSS * ent) * (1.0 - BLADE_THRUST_LOSS * blade)
+    kq_scale = (1.0 + ENTWINED_TORQUE_GAIN * ent) * (1.0 - BLADE_TORQUE_LOSS * blade)
     return (p.K_e * keep, p.R_ohm / keep**2, p.K_T_fwd * kt_scale, p.K_T_rev * kt_scale,
-            p.K_Q_fwd * kq_scale, p.K_Q_rev * kq_scale, p.Q_c + STUCK_LOCK_TORQUE_NM * stuck**4, p.B_v)
+            p.K_Q_fwd * kq_scale, p.K_Q_rev * kq_scale, p.Q_c + STUCK_LOCK_TORQUE_NM * stuck**4, p.B_v,
+            1.0 - idle)
 
 
 def _riccati_1(x0, A, B, C, J, h, sqrt=math.sqrt, exp=math.exp, inf=math.inf):
@@ -653,13 +669,14 @@ def _hold_weight_1(x):
 
 def _thruster_1(p: ThrusterParams, e) -> tuple:
     """Per-thruster products for ``_step_vehicle_1`` from a ``_fault_parameters_1``
-    tuple e: (K, R, Q_c, B_v, K²/R, A_f, A_r, b_f, b_r, t_f, t_r, q_f, q_r) with,
-    on the forward (f) and reverse (r) side, A = max(K_Q ρD⁵/(2π)², 1e-18),
-    b = K_Q ρD⁴/(2π J0_Q) (B's slope in the inflow), t = K_T ρD³, q = K_Q ρD⁴."""
-    K, R, KTf, KTr, KQf, KQr, Qc, Bv = e
-    cA, cB = p.rho * p.D**5 / TWO_PI**2, p.rho * p.D**4 / (TWO_PI * p.J0_Q)
+    tuple e: (K, R, Q_c, B_v, K²/R, A_f, A_r, b_f, b_r, t_f, t_r, q_f, q_r, σ) with,
+    on the forward (f) and reverse (r) side, A = max(K_Q σ² ρD⁵/(2π)², 1e-18),
+    b = K_Q σ ρD⁴/(2π J0_Q) (B's slope in the inflow), t = K_T ρD³, q = K_Q ρD⁴
+    (thrust and torque at the propeller speed σ·n)."""
+    K, R, KTf, KTr, KQf, KQr, Qc, Bv, sigma = e
+    cA, cB = sigma * sigma * p.rho * p.D**5 / TWO_PI**2, sigma * p.rho * p.D**4 / (TWO_PI * p.J0_Q)
     return (K, R, Qc, Bv, K * K / R, max(KQf * cA, 1e-18), max(KQr * cA, 1e-18), KQf * cB, KQr * cB,
-            KTf * p.rho * p.D**3, KTr * p.rho * p.D**3, KQf * p.rho * p.D**4, KQr * p.rho * p.D**4)
+            KTf * p.rho * p.D**3, KTr * p.rho * p.D**3, KQf * p.rho * p.D**4, KQr * p.rho * p.D**4, sigma)
 
 
 def _side_1(th, d, va, sign):
@@ -773,7 +790,7 @@ def _step_vehicle_1(p: ThrusterParams, bat: Battery, ths, omega, u, va, dt):
     D, inv_J0_T, inv_J0_Q = p.D, 1.0 / p.J0_T, 1.0 / p.J0_Q
     thrust, torque, speed, current = [], [], [], []
     for w, th, d, v, Vj in zip(omega, ths, duty, va, v_term):
-        n = abs(w) / TWO_PI
+        n = th[13] * abs(w) / TWO_PI  # the propeller's speed
         if w < 0.0:
             thrust.append(-(th[10] * n * (n * D + v * inv_J0_T)))
             torque.append(-(th[12] * n * (n * D + v * inv_J0_Q)))
