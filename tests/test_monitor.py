@@ -8,6 +8,8 @@ import pytest
 from twin.diagnosis.monitor import (
     UNKNOWN,
     Monitor,
+    classifier_features,
+    load_terms,
     residual_features,
     synthetic_training_set,
     train_classifier,
@@ -68,21 +70,52 @@ def test_fault_residuals_point_the_physical_way(params):
     assert feats["idling"][0] > feats["blade_damage"][0]                 # no load at all
 
 
+@pytest.mark.parametrize("command,volts,inflow", [(0.1, 12.0, 0.0), (0.4, 15.5, 0.0), (-0.7, 13.0, 0.0),
+                                                  (0.4, 14.0, 0.25)])
+def test_load_terms_read_the_load_coefficient_at_any_operating_point(params, command, volts, inflow):
+    # Noise-free steady states: the motor line holds for every fault but the
+    # motor's own, and Q_L/Q_h is the fault's propeller load coefficient —
+    # the same closed form at every command, voltage and (but idling) inflow.
+    expected_ratio = {"normal": lambda s: 1.0, "blade_damage": lambda s: 1.0 - 0.65 * s,
+                      "entwined": lambda s: 1.0 + 2.0 * s, "idling": lambda s: (1.0 - s) ** 2}
+    for kind, ratio in expected_ratio.items():
+        if kind == "idling" and inflow != 0.0:
+            continue  # the slipping propeller sees a larger advance ratio: not a constant
+        for sev in (0.3, 0.7):
+            st = steady_state(params, command, volts, inflow, severity_vector(kind, sev))
+            eps, eps_scale, q_load, q_prop, _ = load_terms(params, command, volts, st["current_A"], st["speed_rps"],
+                                                           inflow)
+            assert abs(eps / eps_scale) < 1e-9  # exact motor line: round-off only
+            assert q_load / q_prop == pytest.approx(ratio(sev), rel=1e-9)
+    motor = steady_state(params, command, volts, inflow, severity_vector("motor_fault", 0.5))
+    eps, eps_scale, *_ = load_terms(params, command, volts, motor["current_A"], motor["speed_rps"], inflow)
+    # K·0.59, R/0.59²: the healthy motor line misses a tenth of the applied voltage or more
+    assert eps / eps_scale > 0.1
+
+
+def test_idling_load_falls_faster_with_inflow(params):
+    # The slipping propeller (n_p = σ·n) sees V_a/(n_p·D): for the same motor
+    # speed its load coefficient is below σ² when water flows in.
+    st = steady_state(params, 0.4, 14.0, 0.25, severity_vector("idling", 0.5))
+    _, _, q_load, q_prop, _ = load_terms(params, 0.4, 14.0, st["current_A"], st["speed_rps"], 0.25)
+    assert q_load / q_prop < 0.25 - 0.01
+
+
 def test_classifier_held_out_accuracy(params, classifier):
     te = synthetic_training_set(params, np.random.default_rng(1), n_per_class=200, noise=WINDOW_NOISE)
-    X, _ = residual_features(params, te["command"], te["voltage_V"], te["current_A"], te["speed_rps"],
-                             te["inflow_mps"])
+    X, _ = classifier_features(params, te["command"], te["voltage_V"], te["current_A"], te["speed_rps"],
+                               te["inflow_mps"])
     kinds, _ = classifier.classify(X)
     assert set(classifier.names) == set(FAULT_KINDS)
     # window means (noise/√10) over commands 0.05–1 (log-uniform), 11.5–16 V,
-    # ±0.3 m/s inflow. Measured: 100 % at |u| ≥ 0.5, 95 % at 0.2–0.5, 78 %
-    # at 0.1–0.2, 64 % at 0.05–0.1 — there a current of a few mA is mostly
-    # noise and weak faults sit on normal (the monitor's χ² gate decides
-    # normal there, not the classifier)
+    # ±0.3 m/s inflow. Measured (2000 per class, training seeds 0–4): 98.6–
+    # 100 % at |u| ≥ 0.2, 96–99 % at 0.1–0.2, 83–87 % at 0.05–0.1 — there a
+    # current of a few mA is mostly noise and weak faults sit on normal (the
+    # monitor's χ² gate decides normal there, not the classifier)
     hit = kinds == te["label"]
     u = np.abs(te["command"])
-    assert np.mean(hit[u >= 0.5]) >= 0.98
-    assert np.mean(hit[(u >= 0.2) & (u < 0.5)]) >= 0.9
+    assert np.mean(hit[u >= 0.2]) >= 0.98
+    assert np.mean(hit[(u >= 0.1) & (u < 0.2)]) >= 0.93
 
 
 def _run(params, classifier, schedule, steps=300, dt=0.05, seed=3):
@@ -180,7 +213,7 @@ def test_trained_on_mission_data_set(params):
     assert set(clf.names) == set(FAULT_KINDS)
     # the mission set's commands are 0.1–1: test there (single noisy samples)
     te = synthetic_training_set(params, np.random.default_rng(2), n_per_class=150, command_range=(0.15, 1.0))
-    X, _ = residual_features(params, te["command"], te["voltage_V"], te["current_A"], te["speed_rps"],
-                             te["inflow_mps"])
+    X, _ = classifier_features(params, te["command"], te["voltage_V"], te["current_A"], te["speed_rps"],
+                               te["inflow_mps"])
     kinds, _ = clf.classify(X)
     assert np.mean(kinds == te["label"]) >= 0.95  # 97.2 % measured with 6000 training rows

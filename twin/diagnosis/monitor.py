@@ -58,7 +58,7 @@ from twin.diagnosis.mapping import map_by_labels
 from twin.errors import DataError, ParameterError
 from twin.faults import FAULT_KINDS, THRUSTER_NAMES
 from twin.result import Event
-from twin.thruster import TelemetryNoise, ThrusterParams, severity_vector, steady_state
+from twin.thruster import TWO_PI, TelemetryNoise, ThrusterParams, command_to_duty, severity_vector, steady_state
 
 UNKNOWN = "unknown"
 
@@ -74,23 +74,111 @@ WINDOW_CURRENT_FLOOR_A = 0.002
 #: order; the rotor is not always settled within a control step).
 MODEL_TOLERANCE = (0.01, 0.03)
 
-#: Severity ranges the classifier is trained on, per kind. A partial fault
-#: of the "switch-off" kinds looks like another kind in the model (idling at
-#: s ≤ 0.7 sits on blade damage at s = 1; stuck below ≈ 0.7 still turns at
-#: full command), so those are trained on their major range only — the
-#: seed, too, diagnoses major faults, not weak ones (§5).
+#: Severity ranges the classifier is trained on, per kind: the major range
+#: (the seed, too, diagnoses major faults, not weak ones, §5). Below it a
+#: fault looks like another kind in the model: idling at s ≈ 0.41 leaves
+#: the load of blade damage at s = 1 (σ² = 0.35), stuck below ≈ 0.7 still
+#: turns at full command.
 TRAIN_SEVERITY = {
     "motor_fault": (0.45, 1.0),
     "entwined": (0.4, 1.0),
     "blade_damage": (0.4, 1.0),
     "stuck": (0.8, 1.0),
-    "idling": (0.85, 1.0),
+    "idling": (0.45, 1.0),
 }
 
 #: Kinds after which the thruster is not used any more (effectiveness 0).
 SWITCH_OFF = ("motor_fault", "stuck", "idling")
 
-FEATURES = ("speed_ratio", "current_ratio")
+#: Detection features (the χ² gate): window residual ratios against the healthy model.
+RESIDUAL_FEATURES = ("speed_ratio", "current_ratio")
+#: Classification features (the PFCM): the motor-line residual and the load share.
+FEATURES = ("motor_line_residual", "load_share")
+#: Floor of the load share's denominator, as a fraction of the expected
+#: healthy propeller torque: keeps a motor that barely turns (motor fault,
+#: a thruster near standstill) from dividing noise by ~0.
+LOAD_SHARE_FLOOR = 0.05
+
+
+def load_terms(params: ThrusterParams, command, voltage_V, current_A, speed_rps, inflow_mps=0.0,
+               expected_speed_rps=None, noise: TelemetryNoise = TelemetryNoise()):
+    """Per-sample terms of the classification features (arrays (...)), from
+    the healthy DC-motor and propeller equations (``twin.thruster``):
+
+    * motor line: ε_k = d²V − R·I − K·d·ω and its scale d²V, with d the ESC
+      duty of the command, V terminal voltage, I supply current, ω = 2πn.
+      For a healthy motor I = d·I_m and d·V = R·I_m + K·ω, so ε = 0 whatever
+      the load; only a fault of the motor itself (K, R) moves it.
+    * load: the shaft load Q_L = K·I_m − Q_c − B_v·|ω| (in the direction of
+      the command) and the healthy propeller's torque at the *measured*
+      speed and inflow, Q_h = K_Q·ρ·D⁴·|n|·(|n|·D − V_a/J0_Q) ≥ 0. The motor
+      current I_m combines the current channel I/d and the motor line
+      (d·V − K·ω)/R by inverse noise variance: at small duty the speed
+      knows the load far better than a current of a few mA. Q_L/Q_h is the
+      load coefficient of the propeller: 1 healthy, 1 − 0.65 s blade
+      damage, 1 + 2 s entwined, σ² = (1 − s)² idling (at zero inflow), → ∞
+      stuck — the same at every command and voltage.
+    * Q̂: the healthy propeller torque at the expected speed (the floor's
+      scale); ``expected_speed_rps`` None: the healthy steady state.
+
+    Returns (eps, eps_scale, q_load, q_prop, q_expected) in V and N·m.
+    """
+    p = params
+    command = np.asarray(command, dtype=float)
+    V = np.asarray(voltage_V, dtype=float)
+    I = np.asarray(current_A, dtype=float)
+    n = np.asarray(speed_rps, dtype=float)
+    va = np.asarray(inflow_mps, dtype=float)
+    d = command_to_duty(command, p)
+    s = np.where(d < 0.0, -1.0, 1.0)
+    omega = TWO_PI * n
+    eps = d * d * V - p.R_ohm * I - p.K_e * d * omega
+    eps_scale = d * d * V
+    w_current = (np.abs(d) / noise.current_A) ** 2
+    w_speed = (p.R_ohm / (p.K_e * TWO_PI * noise.speed_rps)) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        i_from_current = np.where(d != 0.0, I / np.where(d != 0.0, d, 1.0), 0.0)
+    i_motor = (w_current * i_from_current + w_speed * (d * V - p.K_e * omega) / p.R_ohm) / (w_current + w_speed)
+    q_load = s * p.K_e * i_motor - p.Q_c - p.B_v * np.abs(omega)
+    KQ = np.where(s > 0.0, p.K_Q_fwd, p.K_Q_rev)
+    a = np.maximum(s * n, 0.0)
+    q_prop = np.maximum(KQ * p.rho * p.D**4 * a * (a * p.D - s * va / p.J0_Q), 0.0)
+    if expected_speed_rps is None:
+        expected_speed_rps = steady_state(p, command, np.maximum(V, 1e-3), va)["speed_rps"]
+    q_expected = KQ * p.rho * p.D**5 * np.asarray(expected_speed_rps, dtype=float) ** 2
+    return eps, eps_scale, q_load, q_prop, q_expected
+
+
+def load_features(eps, eps_scale, q_load, q_prop, q_expected, tails: bool = False):
+    """Classification features of a window (samples on the last axis) from
+    ``load_terms``: (…, 2) = (motor-line residual Σε/Σd²V, load share
+    ΣQ_L/(|ΣQ_L| + ΣQ_h + f·ΣQ̂)), f = ``LOAD_SHARE_FLOOR``. The load share
+    is λ/(1 + λ) for a load coefficient λ: 0.49 healthy, 0.26–0.43 blade
+    damage, 0–0.23 idling, 0.64–0.75 entwined, → 1 stuck, in (−1, 1)
+    always. tails=True: newest-first samples, (…, W, 2) for every tail as
+    in ``window_residuals``."""
+    terms = (eps, eps_scale, q_load, q_prop, q_expected)
+    sums = (np.cumsum(x, axis=-1) for x in terms) if tails else (x.sum(axis=-1) for x in terms)
+    return features_from_sums(*sums)
+
+
+def features_from_sums(eps, eps_scale, q_load, q_prop, q_expected):
+    """``load_features`` from sums of ``load_terms`` already taken (…)."""
+    residual = eps / np.maximum(eps_scale, 1e-12)
+    share = q_load / (np.abs(q_load) + q_prop + LOAD_SHARE_FLOOR * np.maximum(q_expected, 1e-12))
+    return np.stack([residual, share], axis=-1)
+
+
+def classifier_features(params: ThrusterParams, command, voltage_V, current_A, speed_rps, inflow_mps=0.0,
+                        noise: TelemetryNoise = TelemetryNoise()):
+    """(…, 2) classification features of single steady samples (a window of
+    one; see ``load_features``) and the expected healthy speed (r/s,
+    signed) for activity checks."""
+    command = np.asarray(command, dtype=float)
+    V = np.maximum(np.asarray(voltage_V, dtype=float), 1e-3)
+    n_exp = steady_state(params, command, V, inflow_mps)["speed_rps"]
+    terms = load_terms(params, command, V, current_A, speed_rps, inflow_mps, n_exp, noise)
+    return load_features(*(np.asarray(x)[..., None] for x in terms)), n_exp
 
 
 def residual_features(params: ThrusterParams, command, voltage_V, current_A, speed_rps, inflow_mps=0.0):
@@ -136,21 +224,23 @@ def train_classifier(
     labels,
     *,
     inflow_mps=0.0,
-    n_clusters: int = 10,
+    n_clusters: int = 12,
     a: float = 1.0,
     b: float = 4.0,
     seed: int = 0,
     unknown_quantile: float = 0.002,
 ) -> Classifier:
-    """Fit a PFCM on the residual features of labelled telemetry (arrays
-    (n,); labels: FAULT_KINDS names) and name the clusters from the labels
-    (optimal assignment; extra clusters take their majority class). Ten
-    clusters by default, not six: the fault ratios depend on the operating
-    point (over commands 0.05–1 the stall current of stuck is 1.5–5 times
-    the healthy one, idling's speed ratio 1.1–2.6), and motor fault runs
-    along a line from (1, 1) to (0, 0); with six clusters PFCM splits stuck
-    and merges blade damage into normal, with eight a motor fault at
-    severity 0.5 falls to entwined. ``t_unknown`` is the ``unknown_quantile``
+    """Fit a PFCM on the classification features (``classifier_features``)
+    of labelled telemetry (arrays (n,); labels: FAULT_KINDS names) and name
+    the clusters from the labels (optimal assignment; extra clusters take
+    their majority class). The load share of the non-motor kinds lies on
+    one line, in bands the physics makes adjacent (idling ends at 0.23
+    where blade damage starts at 0.26), and motor fault spreads over
+    ε 0.3–0.9: with six clusters (one per class) the nearest-centre
+    boundary falls inside idling's band and motor fault's half of severities
+    goes to its neighbours; twelve clusters tile the bands so the class
+    boundaries fall between them (held-out accuracy ≥ 99.9 % at |u| ≥ 0.2
+    against 74 % with six). ``t_unknown`` is the ``unknown_quantile``
     of the training samples' largest typicality: train with the noise of a
     window (``synthetic_training_set(noise=…/√W)``) so that a window of known
     class rarely falls below it. Samples below the activity floor are
@@ -160,7 +250,7 @@ def train_classifier(
     bad = [str(x) for x in np.unique(labels) if x not in FAULT_KINDS]
     if bad:
         raise DataError(f"training labels {', '.join(bad)} are not fault kinds; use {', '.join(FAULT_KINDS)}")
-    X, n_exp = residual_features(params, command, voltage_V, current_A, speed_rps, inflow_mps)
+    X, n_exp = classifier_features(params, command, voltage_V, current_A, speed_rps, inflow_mps)
     active = np.abs(n_exp) >= SPEED_FLOOR_RPS
     X, labels = X[active], labels[active]
     y = np.array([FAULT_KINDS.index(k) for k in labels])
@@ -318,7 +408,9 @@ class Monitor:
     test assumes; chi2_alarm: the χ² (2 degrees of freedom) above which a
     window departs from healthy; k_command: the normalised command at which
     the remaining thrust fraction of entwined / blade damage is evaluated;
-    severity_grid: points of the severity search in [0, 1].
+    severity_grid: points of the severity search in [0, 1]; memory: samples
+    (time constant of an exponential forgetting) over which a thruster in a
+    confirmed fault accumulates its classification evidence.
 
     Change point: each update scans the tails of the window (its last L =
     1..W samples) and judges the tail of largest χ², so a fault that began
@@ -341,10 +433,11 @@ class Monitor:
         noise: TelemetryNoise = TelemetryNoise(),
         chi2_alarm: float = 36.0,
         k_command: float = 0.5,
+        memory: int = 100,
     ):
         for name, v, low in (("window", window, 1), ("confirm", confirm, 1), ("min_tail", min_tail, 1),
                              ("recover", recover, 1), ("n_thrusters", n_thrusters, 1),
-                             ("severity_grid", severity_grid, 2)):
+                             ("severity_grid", severity_grid, 2), ("memory", memory, 1)):
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
                 raise ParameterError(f"Monitor parameter {name}={v!r} must be an integer >= {low}")
         if min_tail > window:
@@ -364,6 +457,7 @@ class Monitor:
         self.noise = noise
         self.chi2_alarm = float(chi2_alarm)
         self.k_command = float(k_command)
+        self.memory = int(memory)
         self.n = int(n_thrusters)
         self.grid = np.linspace(0.0, 1.0, int(severity_grid))
         self._sev_grid = {k: np.array([severity_vector(k, g) for g in self.grid]) for k in FAULT_KINDS}
@@ -387,6 +481,7 @@ class Monitor:
         self._typicality = np.ones(self.n)
         self._k = np.ones(self.n)
         self._chi2 = np.zeros(self.n)
+        self._acc = np.zeros((5, self.n))  # load_terms sums since the confirmed fault's change point
 
     # -- queries -------------------------------------------------------------
     def current_classes(self) -> tuple[str, ...]:
@@ -459,10 +554,22 @@ class Monitor:
         if idx.size == 0:
             return []
         b = self._newest_first(idx)
-        feats, _, chi2 = window_residuals(b[0], b[1], b[2], b[3], self.noise, tails=True)
+        _, _, chi2 = window_residuals(b[0], b[1], b[2], b[3], self.noise, tails=True)
         tail = np.argmax(chi2, axis=-1)  # tail length − 1 of the largest departure
         rows = np.arange(idx.size)
-        feats, chi2 = feats[rows, tail], chi2[rows, tail]
+        chi2 = chi2[rows, tail]
+        terms = np.stack(load_terms(self.params, b[4], b[5], b[2], b[0], b[6], b[1], self.noise))
+        tail_sums = np.cumsum(terms, axis=-1)[:, rows, tail]  # (terms, len(idx)) over the judged tail
+        # A thruster in a confirmed fault is judged on the evidence gathered
+        # since that fault's change point (forgetting over ``memory`` samples),
+        # not on one window: the class of a fault at the sensor noise
+        # (blade damage against idling at a few mA) settles as samples come in.
+        held = np.array([self._class[i] in FAULT_KINDS and self._class[i] != "normal" for i in idx])
+        if np.any(held):
+            h = idx[held]
+            self._acc[:, h] = (1.0 - 1.0 / self.memory) * self._acc[:, h] + terms[:, held, 0]
+            tail_sums[:, held] = self._acc[:, h]
+        feats = features_from_sums(*tail_sums)
         kinds, t_max = self.classifier.classify(feats)
         self._chi2[idx] = chi2
         self._typicality[idx] = t_max
@@ -487,6 +594,7 @@ class Monitor:
             if self._streak[i] >= need:
                 self._class[i] = kind
                 self._pending[i], self._streak[i] = None, 0
+                self._acc[:, i] = tail_sums[:, r] if not held[r] else self._acc[:, i]
                 self._confirm(i)
                 events.append(DiagnosisEvent(float(t), self.names[i], kind, float(self._severity[i]),
                                              float(t_max[r]), float(self._k[i])))
