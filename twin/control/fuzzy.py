@@ -97,6 +97,7 @@ from __future__ import annotations
 import bisect
 import dataclasses
 import math
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -279,6 +280,27 @@ _TINY = float(np.nextafter(0.0, 1.0))  # the smallest positive double
 # mantissa bits (256 buckets per octave).
 _RANK_SHIFT = 44
 
+# Scratch buffers of the batch paths, per thread, keyed by name, shape and
+# dtype (content-free, so shared by every controller). A fresh 100 kB
+# temporary is mmapped and page-faulted on each call (≈500 faults, a third
+# of a 1024-pair evaluation); reused buffers are neither.
+_SCRATCH = threading.local()
+_SCRATCH_MAX = 256  # entries before the cache is dropped (many batch sizes)
+
+
+def _scratch(name: str, shape: tuple, dtype=np.float64) -> np.ndarray:
+    """An uninitialised buffer reused across calls of this thread; never returned to a caller."""
+    cache = getattr(_SCRATCH, "arrays", None)
+    if cache is None:
+        cache = _SCRATCH.arrays = {}
+    key = (name, shape, dtype)
+    a = cache.get(key)
+    if a is None:
+        if len(cache) >= _SCRATCH_MAX:
+            cache.clear()
+        a = cache[key] = np.empty(shape, dtype=dtype)
+    return a
+
 
 def gaussmf(x, mean, sigma):
     """Gaussian membership exp(−(x − mean)² / (2 σ²)), in scikit-fuzzy's operation order."""
@@ -336,6 +358,21 @@ def _interp_sampled(x, grid, mfs, slopes):
     return mu
 
 
+def _interp_sampled_into(x, grid, mfs, slopes, name):
+    """``_interp_sampled`` into scratch buffers (7, n) named name."""
+    n = x.size
+    step = (grid[-1] - grid[0]) / (grid.size - 1)  # as grid_cell
+    f = np.subtract(x, grid[0], out=_scratch(name + ".f", (n,)))
+    f /= step
+    k = _scratch(name + ".k", (n,), np.intp)
+    k[...] = f  # truncation toward 0, as astype
+    np.minimum(k, grid.size - 2, out=k)
+    mu = np.take(slopes, k, axis=1, out=_scratch(name + ".mu", (7, n)), mode="wrap")
+    mu *= np.subtract(x, np.take(grid, k, out=f, mode="wrap"), out=f)
+    mu += np.take(mfs, k, axis=1, out=_scratch(name + ".mf", (7, n)), mode="wrap")
+    return mu
+
+
 def _fuzzify_per_column(x, grid, means, sigmas):
     """``fuzzify`` with each x its own means and widths (7, n): the same
     operations (gaussmf at both cell ends, interp_terms), in place."""
@@ -384,6 +421,17 @@ def rule_cuts(mu_e, mu_e_dot):
     # axis 0 is three times slower than these seven block reductions.)
     by_term = np.take(firing, _RULE_ORDER, axis=0)
     cuts = np.empty((7, firing.shape[1]))
+    for j, rules in enumerate(_RULE_SLICES):
+        np.maximum.reduce(by_term[rules], axis=0, out=cuts[j])
+    return cuts
+
+
+def _rule_cuts_into(mu_e, mu_e_dot):
+    """``rule_cuts`` into a scratch buffer (7, n)."""
+    n = mu_e.shape[1]
+    firing = np.minimum(mu_e[:, None, :], mu_e_dot[None, :, :], out=_scratch("rc.fire", (7, 7, n))).reshape(49, n)
+    by_term = np.take(firing, _RULE_ORDER, axis=0, out=_scratch("rc.by", (49, n)), mode="wrap")
+    cuts = _scratch("rc.cuts", (7, n))
     for j, rules in enumerate(_RULE_SLICES):
         np.maximum.reduce(by_term[rules], axis=0, out=cuts[j])
     return cuts
@@ -595,74 +643,76 @@ class Defuzzifier:
 
         The operations of ``_centroid_reference`` (the same values, bit for
         bit), with fewer temporaries and passes: packed tables, in-place
-        ufuncs, one gather per term and table."""
+        ufuncs into per-thread scratch buffers, one gather per term and
+        table."""
         cuts = np.ascontiguousarray(cuts, dtype=float)
         n = cuts.shape[1]
+        m = self._x_terms.size
         # skfuzzy compares mf >= c, or mf > c when c == 0: the same as mf >=
         # the smallest positive double.
-        rank = self.rank(np.maximum(cuts, _TINY))
+        rank = self._rank_into(np.maximum(cuts, _TINY, out=_scratch("cz.s", (7, n))), n)
         # Layer cake (module docstring): rows 0..6 are H_{J_i}(c_(i)), rows
         # 7..12 H_{J_i}(c_(i+1)).
-        order = np.argsort(-cuts, axis=0, kind="stable")
-        flat = order * n
+        order = np.argsort(np.negative(cuts, out=_scratch("cz.neg", (7, n))), axis=0, kind="stable")
+        flat = np.multiply(order, n, out=_scratch("cz.flat", (7, n), np.intp))
         flat += self._column_index(n)
-        c_sorted = np.empty((13, n))
+        c_sorted = _scratch("cz.c13", (13, n))
         np.take(cuts, flat, out=c_sorted[:7], mode="wrap")  # (mode="raise" buffers out)
         c_sorted[7:] = c_sorted[1:7]
-        r_sorted = np.take(rank, flat)
-        masks = np.left_shift(1, order)
+        r_sorted = np.take(rank, flat, out=_scratch("cz.r7", (7, n), np.intp), mode="wrap")
+        masks = np.left_shift(1, order, out=order)
         for i in range(1, 7):
             masks[i] += masks[i - 1]
         masks *= self.n_g + 1
-        at = np.empty((13, n), dtype=np.intp)
+        at = _scratch("cz.at", (13, n), np.intp)
         np.add(masks, r_sorted, out=at[:7])
         np.add(masks[:6], r_sorted[1:], out=at[7:])
-        at = np.take(self._below_small, at)
-        pq = np.take(self._pq, at, axis=0)  # (13, n, 4): P, Q of the area, P, Q of the moment
-        h = np.multiply(c_sorted, pq[..., 1])
+        at = np.take(self._below_small, at, out=_scratch("cz.at16", (13, n), self._below_small.dtype), mode="wrap")
+        pq = np.take(self._pq, at, axis=0, out=_scratch("cz.pq", (13, n, 4)), mode="wrap")  # P, Q of area, moment
+        h = np.multiply(c_sorted, pq[..., 1], out=_scratch("cz.h", (13, n)))
         h += pq[..., 0]
-        area = h[:7].sum(axis=0)
-        area -= h[7:].sum(axis=0)
+        area = np.add.reduce(h[:7], axis=0)  # the one fresh array: returned
+        tmp_n = np.add.reduce(h[7:], axis=0, out=_scratch("cz.n", (n,)))
+        area -= tmp_n
         np.multiply(c_sorted, pq[..., 3], out=h)
         h += pq[..., 2]
-        moment = h[:7].sum(axis=0)
-        moment -= h[7:].sum(axis=0)
+        moment = np.add.reduce(h[:7], axis=0, out=_scratch("cz.moment", (n,)))
+        moment -= np.add.reduce(h[7:], axis=0, out=tmp_n)
         # Cells holding cut crossings (see _centroid_reference).
-        z = self.crossings(cuts, rank)
+        z = self._crossings_into(cuts, rank, n)
         z.sort(axis=0)
-        m = z.shape[0]
         y = self.y
-        nodes = np.empty((2 * m, n), dtype=np.intp)  # left then right cell ends
+        nodes = _scratch("cz.nodes", (2 * m, n), np.intp)  # left then right cell ends
         k = nodes[:m]
-        cell = np.subtract(z, y[0])
+        cell = np.subtract(z, y[0], out=_scratch("cz.t", (m, n)))
         cell /= self._step
         k[...] = cell  # truncation toward 0, as astype in grid_cell
         np.minimum(k, self.K - 2, out=k)
         np.add(k, 1, out=nodes[m:])
-        y_nodes = np.take(y, nodes)
+        y_nodes = np.take(y, nodes, out=_scratch("cz.ynodes", (2 * m, n)), mode="wrap")
         y_left, y_right = y_nodes[:m], y_nodes[m:]
-        t = np.subtract(z, y_left)
-        t /= np.subtract(y_right, y_left)
-        a_nodes = np.zeros(nodes.shape)
-        a_z = np.zeros(z.shape)
-        m_nodes = np.empty(nodes.shape)
-        m_z = np.empty(z.shape)
+        t = np.subtract(z, y_left, out=cell)
+        t /= np.subtract(y_right, y_left, out=_scratch("cz.tmp", (m, n)))
+        # The aggregate at the left nodes, right nodes and crossings, stacked
+        # (3m, n) so that one minimum and one maximum per term serve all three.
+        a = _scratch("cz.a", (3 * m, n))
+        a.fill(0.0)
+        mf = _scratch("cz.mf", (3 * m, n))
+        m_nodes, m_z = mf[: 2 * m], mf[2 * m :]
         for j in range(7):
             np.take(self._mfs_list[j], nodes, out=m_nodes, mode="wrap")
             np.subtract(m_nodes[m:], m_nodes[:m], out=m_z)
             m_z *= t
             m_z += m_nodes[:m]
-            c = cuts[j]
-            np.maximum(a_nodes, np.minimum(m_nodes, c, out=m_nodes), out=a_nodes)
-            np.maximum(a_z, np.minimum(m_z, c, out=m_z), out=a_z)
-        a_left, a_right = a_nodes[:m], a_nodes[m:]
+            np.maximum(a, np.minimum(mf, cuts[j], out=mf), out=a)
+        a_left, a_right, a_z = a[:m], a[m : 2 * m], a[2 * m :]
         # Insertion of the sorted crossings (see _centroid_reference):
         # x_prev, a_prev overwrite y_left, a_left.
-        same_prev = k[1:] == k[:-1]
+        same_prev = np.equal(k[1:], k[:-1], out=_scratch("cz.same", (m - 1, n), np.bool_))
         x_prev, a_prev = y_left, a_left
         np.copyto(x_prev[1:], z[:-1], where=same_prev)
         np.copyto(a_prev[1:], a_z[:-1], where=same_prev)
-        d_area2 = np.subtract(y_right, x_prev)
+        d_area2 = np.subtract(y_right, x_prev, out=m_z)
         d_area2 *= a_z
         tmp = np.subtract(y_right, z, out=t)
         tmp *= a_prev
@@ -670,14 +720,45 @@ class Defuzzifier:
         np.subtract(z, x_prev, out=tmp)
         tmp *= a_right
         d_area2 -= tmp
-        area += 0.5 * d_area2.sum(axis=0)
+        d_sum = np.add.reduce(d_area2, axis=0, out=tmp_n)
+        d_sum *= 0.5
+        area += d_sum
         np.add(x_prev, z, out=tmp)
         tmp += y_right
         tmp *= d_area2
-        moment += tmp.sum(axis=0) / 6.0
+        d_sum = np.add.reduce(tmp, axis=0, out=tmp_n)
+        d_sum /= 6.0
+        moment += d_sum
         # skfuzzy's centroid divides by max(area, eps): 0 when nothing fires.
-        moment /= np.fmax(area, _EPS)
-        return moment
+        np.fmax(area, _EPS, out=tmp_n)
+        return np.divide(moment, tmp_n, out=area)
+
+    def _rank_into(self, s, n):
+        """``rank`` of s (7, n) into a scratch buffer."""
+        key = np.right_shift(s.view(np.int64), _RANK_SHIFT, out=_scratch("rk.key", (7, n), np.int64))
+        key -= self._rank_base
+        lo = np.take(self._rank_lo, key, mode="clip", out=_scratch("rk.lo", (7, n), self._rank_lo.dtype))
+        above = np.less(np.take(self._values_pad, lo, out=_scratch("rk.v", (7, n)), mode="wrap"), s,
+                        out=_scratch("rk.b", (7, n), np.bool_))
+        rank = np.add(lo, above.view(np.int8), out=_scratch("rk.rank", (7, n), np.intp), casting="unsafe")
+        crowded = np.less(lo, 0, out=above)
+        if crowded.any():
+            at = np.flatnonzero(crowded)
+            rank.reshape(-1)[at] = np.searchsorted(self.values, s.reshape(-1)[at])
+        return rank
+
+    def _crossings_into(self, cuts, rank, n):
+        """``crossings`` into a scratch buffer."""
+        m = self._x_terms.size
+        at = np.take(rank, self._x_terms, axis=0, out=_scratch("cx.at", (m, n), np.intp), mode="wrap")
+        at += self._x_base
+        row = np.take(self._x_rows, at, axis=0, out=_scratch("cx.row", (m, n, 4)), mode="wrap")  # y0, m0, h, Δm
+        z = np.take(cuts, self._x_terms, axis=0, out=_scratch("cx.z", (m, n)), mode="wrap")
+        z -= row[..., 1]
+        z *= row[..., 2]
+        z /= row[..., 3]
+        z += row[..., 0]
+        return z
 
     def _column_index(self, n):
         col = self._columns.get(n)
@@ -938,6 +1019,12 @@ class FuzzyController:
         mu_e_dot = _interp_sampled(e_dot.reshape(-1), self.e_dot_grid, self._mf_e_dot, self._slope_e_dot)
         return rule_cuts(mu_e, mu_e_dot).reshape((7,) + shape)
 
+    def _cuts_scratch(self, e, e_dot):
+        """``_cuts`` (7, n) of clipped flat inputs (n,), in scratch buffers (for ``table_output``)."""
+        mu_e = _interp_sampled_into(e, self.e_grid, self._mf_e, self._slope_e, "fz.e")
+        mu_e_dot = _interp_sampled_into(e_dot, self.e_dot_grid, self._mf_e_dot, self._slope_e_dot, "fz.ed")
+        return _rule_cuts_into(mu_e, mu_e_dot)
+
     def _cuts_reference(self, e, e_dot):
         """``_cuts`` as first written (the tests' reference)."""
         shape = e.shape
@@ -974,8 +1061,8 @@ class FuzzyController:
             if e.size == 1:
                 return np.full(e.shape, self._table_one(float(e.reshape(-1)[0]), float(e_dot.reshape(-1)[0])))
             e, e_dot = self._clip(e, e_dot)
-        cuts = self._cuts(e, e_dot)
-        return self.defuzzifier.centroid(cuts.reshape(7, -1)).reshape(cuts.shape[1:])
+        cuts = self._cuts_scratch(e.reshape(-1), e_dot.reshape(-1))
+        return self.defuzzifier.centroid(cuts).reshape(e.shape)
 
     def evaluate(self, e, e_dot, *, check: bool = True):
         """Heading correction Δψ = −u (rad) for cross-track error e (m) and ė (m/s).
