@@ -805,18 +805,60 @@ def _lost(task, why: str):
     return [(s.run_id, {"status": "lost", "error": why}) for s in task]
 
 
+def _stop_pool(pool, timeout_s: float) -> None:
+    """Stop a ProcessPoolExecutor now: cancel its queued tasks, terminate its
+    workers, SIGKILL those still alive after ``timeout_s``. What Python 3.14's
+    ``ProcessPoolExecutor.terminate_workers`` does, plus the wait and kill;
+    before 3.14 the worker processes are only reachable as ``_processes``."""
+    from multiprocessing.connection import wait
+
+    procs = list((getattr(pool, "_processes", None) or {}).values())  # shutdown() drops the dict
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        try:
+            p.terminate()
+        except (ProcessLookupError, ValueError):  # already gone, or already closed
+            pass
+    sentinels = {}
+    for p in procs:
+        try:
+            sentinels[p.sentinel] = p
+        except ValueError:
+            pass
+    # Waiting on the sentinels reads nothing, so the pool's own manager
+    # thread (which also joins the workers) is not disturbed.
+    deadline = time.monotonic() + timeout_s
+    left = set(sentinels)
+    while left and time.monotonic() < deadline:
+        left -= set(wait(list(left), timeout=max(0.0, deadline - time.monotonic())))
+    for s in left:
+        try:
+            sentinels[s].kill()
+        except (ProcessLookupError, ValueError):
+            pass
+
+
 class LocalExecutor:
     """A process pool on this machine. A worker process that dies (killed,
     out of memory) breaks the pool: it is rebuilt and the tasks in flight are
-    resubmitted, each at most ``retries`` times, then reported "lost"."""
+    resubmitted, each at most ``retries`` times, then reported "lost".
+
+    Leaving the ``with`` block on an exception (Ctrl-C, a KeyboardInterrupt
+    raised by a SIGTERM handler, a failed write) stops the pool at once:
+    queued tasks are cancelled and the workers running tasks are terminated
+    (SIGTERM, then SIGKILL after ``stop_timeout_s``), since their rows could
+    no longer be recorded. Without this, ``shutdown(wait=True)`` would wait
+    for every running task, and the workers (children of the forkserver,
+    not of this process) would outlive it."""
 
     name = "local"
 
-    def __init__(self, workers: int | None = None, task: Callable = run_task, retries: int = 2):
+    def __init__(self, workers: int | None = None, task: Callable = run_task, retries: int = 2,
+                 stop_timeout_s: float = 5.0):
         if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
             raise InputError(f"--workers {workers!r} must be an integer ≥ 1")
         self.workers = workers or os.cpu_count() or 1
-        self.task, self.retries = task, retries
+        self.task, self.retries, self.stop_timeout_s = task, retries, stop_timeout_s
         self.pool = None
 
     def _new_pool(self):
@@ -832,10 +874,15 @@ class LocalExecutor:
         self.pool = self._new_pool()
         return self
 
-    def __exit__(self, *exc):
-        if self.pool is not None:
-            self.pool.shutdown(wait=True, cancel_futures=True)
-            self.pool = None
+    def __exit__(self, exc_type, exc, tb):
+        if self.pool is None:
+            return None
+        pool, self.pool = self.pool, None
+        if exc_type is None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        else:
+            _stop_pool(pool, self.stop_timeout_s)
+        return None
 
     def describe(self) -> str:
         return f"local process pool, {self.workers} worker(s)"

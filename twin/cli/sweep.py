@@ -3,12 +3,19 @@
 Rows stream into the results file as runs finish; the same command run
 again resumes (skips the runs already there). Then a summary table (or
 ``--json``) and a PNG of the main comparison.
+
+SIGINT (Ctrl-C, or ``kill -INT`` to this process alone) and SIGTERM (what
+``kill`` and batch schedulers send) stop the sweep the same way: the workers
+are terminated, the finished rows stay in the results file, one line says
+so, exit 130 (SIGINT) or 143 (SIGTERM, 128 + 15).
 """
 
 from __future__ import annotations
 
 import json
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -30,6 +37,18 @@ def register(sub) -> None:
     p.add_argument("--dry-run", action="store_true", help="validate and expand the sweep, print its size, run nothing")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object instead of the table")
     p.set_defaults(func=run)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread by ``_on_sigterm``: a
+    KeyboardInterrupt, so every ``finally`` and executor ``__exit__`` that
+    cleans up after Ctrl-C cleans up after it too."""
+
+
+def _on_sigterm(signum, frame):
+    # Once: a second SIGTERM must not interrupt the clean-up the first started.
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    raise Terminated()
 
 
 def _progress(stream):
@@ -74,6 +93,31 @@ def _batching(sweep, done_ids) -> str:
 
 
 def run(args) -> int:
+    """The sweep with SIGTERM turned into ``Terminated`` for its duration
+    (the previous handler restored after: ``main`` may run in a test's
+    process). Signal handlers can only be set from the main thread."""
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return _run(args)
+    except KeyboardInterrupt as exc:  # before or after the runs: nothing to resume from yet, or all written
+        print(f"twin sweep: {_stopped(exc)}", file=sys.stderr)
+        return _exit_code(exc)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _stopped(exc: KeyboardInterrupt) -> str:
+    return "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+
+
+def _exit_code(exc: KeyboardInterrupt) -> int:
+    return 128 + signal.SIGTERM if isinstance(exc, Terminated) else 128 + signal.SIGINT
+
+
+def _run(args) -> int:
     from twin.sweep import (DONE_STATUSES, ResultsFile, format_summary, load_sweep, make_executor,
                             plot_summary, run_sweep, summarise)
 
@@ -108,11 +152,12 @@ def run(args) -> int:
                 print(f"sweep {sweep.name}: {sweep.n_runs} runs on {executor.describe()} → {out}"
                       f"{_batching(sweep, finished)}", file=sys.stderr)
             outcome = run_sweep(sweep, executor, results, progress=progress, existing=existing)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         if progress is not None:
             sys.stderr.write("\n")
-        print(f"twin sweep: interrupted; finished runs are in {out}; run the same command again to resume", file=sys.stderr)
-        return 130
+        print(f"twin sweep: {_stopped(exc)}; finished runs are in {out}; run the same command again to resume",
+              file=sys.stderr)
+        return _exit_code(exc)
     if progress is not None:
         sys.stderr.write("\n")
     wall = time.perf_counter() - t0
