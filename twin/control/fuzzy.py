@@ -302,6 +302,24 @@ def _scratch(name: str, shape: tuple, dtype=np.float64) -> np.ndarray:
     return a
 
 
+def _pooled(pool: str, shape: tuple, dtype=np.float64) -> np.ndarray:
+    """A buffer carved from the start of the per-thread pool ``pool``.
+
+    Buffers whose lives do not overlap share one pool, so the batch's
+    working set stays small: after other work (the benchmark's
+    scikit-fuzzy call) every cold scratch line costs a cache miss. Pools
+    and their users, in order of use: A rc.fire → cz.pq → cz.mf; B rc.by →
+    cx.row → cz.a; D rk.key → rk.v; E cx.at → cz.nodes (8-byte items)."""
+    words = math.prod(shape) * np.dtype(dtype).itemsize // 8
+    cache = getattr(_SCRATCH, "pools", None)
+    if cache is None:
+        cache = _SCRATCH.pools = {}
+    buf = cache.get(pool)
+    if buf is None or buf.size < words:
+        buf = cache[pool] = np.empty(words)
+    return buf[:words].view(dtype).reshape(shape)
+
+
 def gaussmf(x, mean, sigma):
     """Gaussian membership exp(−(x − mean)² / (2 σ²)), in scikit-fuzzy's operation order."""
     return np.exp(-((x - mean) ** 2.0) / (2 * sigma**2.0))
@@ -429,8 +447,8 @@ def rule_cuts(mu_e, mu_e_dot):
 def _rule_cuts_into(mu_e, mu_e_dot):
     """``rule_cuts`` into a scratch buffer (7, n)."""
     n = mu_e.shape[1]
-    firing = np.minimum(mu_e[:, None, :], mu_e_dot[None, :, :], out=_scratch("rc.fire", (7, 7, n))).reshape(49, n)
-    by_term = np.take(firing, _RULE_ORDER, axis=0, out=_scratch("rc.by", (49, n)), mode="wrap")
+    firing = np.minimum(mu_e[:, None, :], mu_e_dot[None, :, :], out=_pooled("A", (7, 7, n))).reshape(49, n)
+    by_term = np.take(firing, _RULE_ORDER, axis=0, out=_pooled("B", (49, n)), mode="wrap")
     cuts = _scratch("rc.cuts", (7, n))
     for j, rules in enumerate(_RULE_SLICES):
         np.maximum.reduce(by_term[rules], axis=0, out=cuts[j])
@@ -668,7 +686,7 @@ class Defuzzifier:
         np.add(masks, r_sorted, out=at[:7])
         np.add(masks[:6], r_sorted[1:], out=at[7:])
         at = np.take(self._below_small, at, out=_scratch("cz.at16", (13, n), self._below_small.dtype), mode="wrap")
-        pq = np.take(self._pq, at, axis=0, out=_scratch("cz.pq", (13, n, 4)), mode="wrap")  # P, Q of area, moment
+        pq = np.take(self._pq, at, axis=0, out=_pooled("A", (13, n, 4)), mode="wrap")  # P, Q of area, moment
         h = np.multiply(c_sorted, pq[..., 1], out=_scratch("cz.h", (13, n)))
         h += pq[..., 0]
         area = np.add.reduce(h[:7], axis=0)  # the one fresh array: returned
@@ -682,7 +700,7 @@ class Defuzzifier:
         z = self._crossings_into(cuts, rank, n)
         z.sort(axis=0)
         y = self.y
-        nodes = _scratch("cz.nodes", (2 * m, n), np.intp)  # left then right cell ends
+        nodes = _pooled("E", (2 * m, n), np.intp)  # left then right cell ends
         k = nodes[:m]
         cell = np.subtract(z, y[0], out=_scratch("cz.t", (m, n)))
         cell /= self._step
@@ -695,9 +713,9 @@ class Defuzzifier:
         t /= np.subtract(y_right, y_left, out=_scratch("cz.tmp", (m, n)))
         # The aggregate at the left nodes, right nodes and crossings, stacked
         # (3m, n) so that one minimum and one maximum per term serve all three.
-        a = _scratch("cz.a", (3 * m, n))
+        a = _pooled("B", (3 * m, n))
         a.fill(0.0)
-        mf = _scratch("cz.mf", (3 * m, n))
+        mf = _pooled("A", (3 * m, n))
         m_nodes, m_z = mf[: 2 * m], mf[2 * m :]
         for j in range(7):
             np.take(self._mfs_list[j], nodes, out=m_nodes, mode="wrap")
@@ -735,10 +753,10 @@ class Defuzzifier:
 
     def _rank_into(self, s, n):
         """``rank`` of s (7, n) into a scratch buffer."""
-        key = np.right_shift(s.view(np.int64), _RANK_SHIFT, out=_scratch("rk.key", (7, n), np.int64))
+        key = np.right_shift(s.view(np.int64), _RANK_SHIFT, out=_pooled("D", (7, n), np.int64))
         key -= self._rank_base
         lo = np.take(self._rank_lo, key, mode="clip", out=_scratch("rk.lo", (7, n), self._rank_lo.dtype))
-        above = np.less(np.take(self._values_pad, lo, out=_scratch("rk.v", (7, n)), mode="wrap"), s,
+        above = np.less(np.take(self._values_pad, lo, out=_pooled("D", (7, n)), mode="wrap"), s,
                         out=_scratch("rk.b", (7, n), np.bool_))
         rank = np.add(lo, above.view(np.int8), out=_scratch("rk.rank", (7, n), np.intp), casting="unsafe")
         crowded = np.less(lo, 0, out=above)
@@ -750,9 +768,9 @@ class Defuzzifier:
     def _crossings_into(self, cuts, rank, n):
         """``crossings`` into a scratch buffer."""
         m = self._x_terms.size
-        at = np.take(rank, self._x_terms, axis=0, out=_scratch("cx.at", (m, n), np.intp), mode="wrap")
+        at = np.take(rank, self._x_terms, axis=0, out=_pooled("E", (m, n), np.intp), mode="wrap")
         at += self._x_base
-        row = np.take(self._x_rows, at, axis=0, out=_scratch("cx.row", (m, n, 4)), mode="wrap")  # y0, m0, h, Δm
+        row = np.take(self._x_rows, at, axis=0, out=_pooled("B", (m, n, 4)), mode="wrap")  # y0, m0, h, Δm
         z = np.take(cuts, self._x_terms, axis=0, out=_scratch("cx.z", (m, n)), mode="wrap")
         z -= row[..., 1]
         z *= row[..., 2]
