@@ -105,8 +105,14 @@ def _rows(out: Path) -> int:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process tree from /proc")
-@pytest.mark.parametrize("sig, code, said", [(signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
-def test_a_signal_to_the_main_process_alone_stops_the_workers_and_keeps_the_rows(tmp_path, sig, code, said):
+@pytest.mark.parametrize("executor, sig, code, said", [
+    ("local", signal.SIGINT, 130, "interrupted"),
+    ("local", signal.SIGTERM, 143, "terminated"),
+    ("dask", signal.SIGTERM, 143, "terminated"),  # the CLI's SIGTERM handler serves both executors
+])
+def test_a_signal_to_the_main_process_alone_stops_the_workers_and_keeps_the_rows(tmp_path, executor, sig, code, said):
+    if executor == "dask":
+        pytest.importorskip("distributed")
     (tmp_path / "base.toml").write_text(BASE)
     (tmp_path / "s.toml").write_text(SWEEP)
     out = tmp_path / "r.csv"
@@ -115,15 +121,16 @@ def test_a_signal_to_the_main_process_alone_stops_the_workers_and_keeps_the_rows
     # Files, not pipes: orphaned workers holding a pipe would keep communicate() waiting.
     with open(log, "w") as err_fh:
         proc = subprocess.Popen([sys.executable, "-m", "twin.cli", "sweep", str(tmp_path / "s.toml"), "--workers", "2",
-                                 "--out", str(out)], stdout=subprocess.DEVNULL, stderr=err_fh, cwd=REPO,
+                                 "--executor", executor, "--out", str(out)], stdout=subprocess.DEVNULL, stderr=err_fh, cwd=REPO,
                                 start_new_session=True, preexec_fn=_default_sigint)
     seen: dict[int, int] = {}
     try:
         def running():
             seen.update(_descendants(proc.pid))
-            # run 0 written, and both workers (grandchildren, under the forkserver) at their long runs
-            grandchildren = [p for p in seen if (st := _stat(p)) is not None and st[0] != proc.pid]
-            return proc.poll() is not None or (_rows(out) >= 1 and len(grandchildren) >= 2)
+            # run 0 written, and both workers at their long runs: the pool's under the
+            # forkserver (grandchildren), the LocalCluster's children of the main process
+            workers = [p for p in seen if (st := _stat(p)) is not None and (st[0] != proc.pid or executor == "dask")]
+            return proc.poll() is not None or (_rows(out) >= 1 and len(workers) >= 2)
 
         # Liveness bounds, not speed goals: the sweep starts in a few seconds.
         assert _wait_until(running, 120), "the sweep did not start its runs"
