@@ -102,7 +102,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.errors import DataError, ParameterError
+from twin.errors import DataError, ParameterError, TwinError
 
 TERMS = ("NB", "NM", "NS", "ZO", "PS", "PM", "PB")
 
@@ -591,7 +591,26 @@ class Defuzzifier:
             offset += y0.size
         self._x_terms = np.concatenate(terms)
         self._x_base = np.concatenate(base)[:, None]
-        self._x_rows = np.concatenate(rows)
+        # A row depends only on the term and the cell (the cut's rank picks
+        # the cell): rows per (term, cell), 7K of them with each term's last
+        # one the absent crossing, and per (side, term, rank) the row's index
+        # (small integers). 0.7 MB of rows indexed by rank become 0.1 MB.
+        flat = np.concatenate(rows)
+        present = flat[:, 2] != 0.0  # h = y[idx + 1] − y[idx] > 0
+        cell = np.searchsorted(self.y, flat[:, 0])  # y0 = y[idx] exactly
+        term = (np.arange(flat.shape[0]) // (n_g + 1)) % 7
+        row_of = term * K + np.where(present, cell, K - 1)
+        cells = np.arange(K - 1)
+        x_rows = np.empty((7, K, 4))
+        x_rows[:, :-1, 0] = self.y[cells]
+        x_rows[:, :-1, 1] = self.mfs[:, cells]
+        x_rows[:, :-1, 2] = self.y[cells + 1] - self.y[cells]
+        x_rows[:, :-1, 3] = self.mfs[:, cells + 1] - self.mfs[:, cells]
+        x_rows[:, -1] = (self.y[0], 0.0, 0.0, 1.0)
+        self._x_rows = x_rows.reshape(7 * K, 4)
+        if not np.array_equal(self._x_rows[row_of], flat):
+            raise TwinError("fuzzy crossing tables disagree (internal); report this with the FuzzyParams used")
+        self._x_row_of = row_of.astype(np.int16 if 7 * K < 2**15 else np.int32)
         self._step = (self.y[-1] - self.y[0]) / (K - 1)  # as grid_cell computes it
         self._mfs_list = [np.ascontiguousarray(row) for row in self.mfs]
         self._columns = {}
@@ -633,7 +652,7 @@ class Defuzzifier:
         packed table."""
         at = rank[self._x_terms]
         at += self._x_base
-        row = np.take(self._x_rows, at, axis=0)  # (m, n, 4): y0, m0, h, Δm
+        row = np.take(self._x_rows, self._x_row_of[at], axis=0)  # (m, n, 4): y0, m0, h, Δm
         z = cuts[self._x_terms]
         z -= row[..., 1]
         z *= row[..., 2]
@@ -698,7 +717,11 @@ class Defuzzifier:
         moment -= np.add.reduce(h[7:], axis=0, out=tmp_n)
         # Cells holding cut crossings (see _centroid_reference).
         z = self._crossings_into(cuts, rank, n)
-        z.sort(axis=0)
+        # Sorting each column: numpy sorts contiguous rows faster than strided columns.
+        z_t = _scratch("cz.zt", (n, m))
+        np.copyto(z_t, z.T)
+        z_t.sort(axis=1)
+        np.copyto(z, z_t.T)
         y = self.y
         nodes = _pooled("E", (2 * m, n), np.intp)  # left then right cell ends
         k = nodes[:m]
@@ -770,6 +793,7 @@ class Defuzzifier:
         m = self._x_terms.size
         at = np.take(rank, self._x_terms, axis=0, out=_pooled("E", (m, n), np.intp), mode="wrap")
         at += self._x_base
+        at = np.take(self._x_row_of, at, out=_scratch("cx.row_of", (m, n), self._x_row_of.dtype), mode="wrap")
         row = np.take(self._x_rows, at, axis=0, out=_pooled("B", (m, n, 4)), mode="wrap")  # y0, m0, h, Δm
         z = np.take(cuts, self._x_terms, axis=0, out=_scratch("cx.z", (m, n)), mode="wrap")
         z -= row[..., 1]
