@@ -90,6 +90,18 @@ after other work the batch starts from a cold cache); temporaries are
 reused in place. ≈1.3× the first path; what remains is mostly the
 aggregate at the 3 × 12 crossing points per evaluation (7 terms each), where
 pruning terms by the sorted cuts (exact) did not pay in numpy.
+
+Memory. The batch paths write into per-thread scratch buffers (``_scratch``,
+``_pooled``) instead of fresh temporaries: a fresh 100 kB array is mmapped
+and page-faulted on every call (≈570 faults per 1024-pair call, a third of
+its time), and buffers with disjoint lives share pools, so the working set
+is 1.5 MB instead of 4.1 MB (after other work every cold line is a miss).
+The crossing rows are stored per (term, cell), 0.1 MB, reached through a
+small (rank → row) index. Together ≈1.2× the previous batch path in the
+benchmark's interleaved rounds. Measured and rejected: all 7 terms in one
+(7, 36, n) stack (2× slower: it leaves L2), splitting the batch in chunks
+(per-call overhead), static per-cell term pruning (almost every column
+needs > 3 terms somewhere).
 """
 
 from __future__ import annotations
