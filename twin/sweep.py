@@ -807,9 +807,9 @@ def _lost(task, why: str):
 
 def _stop_pool(pool, timeout_s: float) -> None:
     """Stop a ProcessPoolExecutor now: cancel its queued tasks, terminate its
-    workers, SIGKILL those still alive after ``timeout_s``. What Python 3.14's
-    ``ProcessPoolExecutor.terminate_workers`` does, plus the wait and kill;
-    before 3.14 the worker processes are only reachable as ``_processes``."""
+    workers, SIGKILL those still alive after ``timeout_s``. Python 3.14's
+    ``ProcessPoolExecutor.terminate_workers`` does the first two; before it
+    the worker processes are only reachable as the private ``_processes``."""
     from multiprocessing.connection import wait
 
     procs = list((getattr(pool, "_processes", None) or {}).values())  # shutdown() drops the dict

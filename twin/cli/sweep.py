@@ -101,7 +101,7 @@ def run(args) -> int:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         return _run(args)
-    except KeyboardInterrupt as exc:  # before or after the runs: nothing to resume from yet, or all written
+    except KeyboardInterrupt as exc:  # outside the runs: while loading, or summarising once every row is written
         print(f"twin sweep: {_stopped(exc)}", file=sys.stderr)
         return _exit_code(exc)
     finally:
