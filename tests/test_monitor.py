@@ -108,14 +108,14 @@ def test_classifier_held_out_accuracy(params, classifier):
     kinds, _ = classifier.classify(X)
     assert set(classifier.names) == set(FAULT_KINDS)
     # window means (noise/√10) over commands 0.05–1 (log-uniform), 11.5–16 V,
-    # ±0.3 m/s inflow. Measured (2000 per class, training seeds 0–4): 98.6–
-    # 100 % at |u| ≥ 0.2, 96–99 % at 0.1–0.2, 83–87 % at 0.05–0.1 — there a
-    # current of a few mA is mostly noise and weak faults sit on normal (the
-    # monitor's χ² gate decides normal there, not the classifier)
+    # ±0.3 m/s inflow. Measured (2000 per class, training seeds 0–2): 99.1–
+    # 100 % at |u| ≥ 0.2, 98.4–99.5 % at 0.1–0.2, 86–87 % at 0.05–0.1 —
+    # there a current of a few mA is mostly noise and weak faults sit on
+    # normal (the monitor's χ² test decides normal there, not the classifier)
     hit = kinds == te["label"]
     u = np.abs(te["command"])
     assert np.mean(hit[u >= 0.2]) >= 0.98
-    assert np.mean(hit[(u >= 0.1) & (u < 0.2)]) >= 0.93
+    assert np.mean(hit[(u >= 0.1) & (u < 0.2)]) >= 0.95
 
 
 def _run(params, classifier, schedule, steps=300, dt=0.05, seed=3):
@@ -216,4 +216,4 @@ def test_trained_on_mission_data_set(params):
     X, _ = classifier_features(params, te["command"], te["voltage_V"], te["current_A"], te["speed_rps"],
                                te["inflow_mps"])
     kinds, _ = clf.classify(X)
-    assert np.mean(kinds == te["label"]) >= 0.95  # 97.2 % measured with 6000 training rows
+    assert np.mean(kinds == te["label"]) >= 0.95

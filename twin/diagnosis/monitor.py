@@ -3,18 +3,32 @@
 The seed (§3.1, §4) clusters raw (V, A, r/s) taken at one bench command.
 On a mission the command and the supply voltage change all the time, so
 raw telemetry of a healthy thruster sweeps the whole feature space. The
-monitor therefore normalises telemetry against a healthy thruster model
-and clusters the residual ratios
+monitor therefore reads telemetry through the healthy thruster model, in
+two ways.
+
+*Detection* uses the residual ratios against the healthy model's response
 
     ρ_n = 1 + Σ_k s_k (n_k − n̂_k) / Σ_k |n̂_k|,   s_k = sgn(n̂_k)
     ρ_I = 1 + Σ_k (I_k − Î_k) / max(Σ_k Î_k, W·I_floor)
 
 over a window of W samples k (n speed r/s, I supply current A, hat: the
-healthy expectation). A healthy thruster sits at (1, 1) at any operating
-point, each fault kind in its own region (stuck: ρ_n ≈ 0, ρ_I > 1; motor
-fault: both < 1; entwined: ρ_n < 1 < ρ_I; blade damage and idling:
-ρ_n > 1 > ρ_I, idling farther out). The ratio of window sums weights each
-sample by its expected signal, so a sample near zero speed adds little.
+healthy expectation): (1, 1) when healthy, at any operating point.
+
+*Classification* uses two features that name the physical cause and, for
+a given fault, are the same at every command, voltage and inflow
+(``load_terms``, ``load_features``):
+
+    ε = Σ (d²V − R·I − K·d·ω) / Σ d²V           motor-line residual
+    ℓ = ΣQ_L / (|ΣQ_L| + ΣQ_h + f·ΣQ̂)           load share
+
+(d ESC duty, Q_L the shaft load from the motor current, Q_h the healthy
+propeller's torque at the measured speed). ε ≠ 0 only when the motor
+itself is faulty; ℓ = λ/(1 + λ) for the propeller load coefficient λ:
+healthy 0.49, blade damage 0.26–0.43, idling 0–0.23, entwined 0.64–0.75,
+stuck → 1. The earlier classifier clustered (ρ_n, ρ_I) directly: those
+regions move with the command (idling's speed ratio is 1.1 at a command of
+0.07 and 1.9 at 0.5), so a cluster learnt at one operating point misnamed
+faults at another.
 
 The expectation is, in the closed loop, a healthy noise-free thruster model
 run in parallel on the same commands and inflow (``twin.run``): rotor
@@ -35,9 +49,14 @@ Per window, in order (``Monitor.update``):
    (``TelemetryNoise``: σ_n·√W/Σ|n̂|, σ_I·√W/ΣÎ) and τ_c a model tolerance;
    below ``chi2_alarm`` the window is "normal" whatever the classifier
    says: at low current a ratio is mostly sensor noise.
-3. **Classification.** A PFCM model (``Classifier``) gives the class of the
-   largest membership, unless the typicality to every cluster is below
-   ``t_unknown`` — then "unknown" instead of a forced class.
+3. **Classification** (isolation; a window that passed the χ² test is
+   normal). PFCM prototypes of the five fault kinds (``Classifier``) on
+   (ε, ℓ) give the kind of the largest membership, unless the typicality to every
+   cluster is below ``t_unknown`` — then "unknown" instead of a forced
+   class. A thruster already in a confirmed fault is classified on the
+   evidence gathered since its change point (sums with forgetting over
+   ``memory`` samples), so a fault near the sensor noise settles on its
+   class instead of flipping between neighbours.
 4. **Confirmation.** A new class is confirmed after ``confirm`` consecutive
    windows agree, and emitted as a ``DiagnosisEvent``. Only then do the
    severity and the effectiveness change: for entwined and blade damage
@@ -53,8 +72,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.diagnosis.clustering import PFCM
-from twin.diagnosis.mapping import map_by_labels
+from twin.diagnosis.clustering import PFCM, fcm_memberships, pfcm_typicality, squared_distances
 from twin.errors import DataError, ParameterError
 from twin.faults import FAULT_KINDS, THRUSTER_NAMES
 from twin.result import Event
@@ -77,21 +95,28 @@ MODEL_TOLERANCE = (0.01, 0.03)
 #: Severity ranges the classifier is trained on, per kind: the major range
 #: (the seed, too, diagnoses major faults, not weak ones, §5). Below it a
 #: fault looks like another kind in the model: idling at s ≈ 0.41 leaves
-#: the load of blade damage at s = 1 (σ² = 0.35), stuck below ≈ 0.7 still
-#: turns at full command.
+#: the load of blade damage at s = 1 (σ² = 0.35; idling starts at 0.5 so
+#: that a gap of load share, 0.20–0.26, separates the two), stuck below
+#: ≈ 0.7 still turns at full command.
 TRAIN_SEVERITY = {
     "motor_fault": (0.45, 1.0),
     "entwined": (0.4, 1.0),
     "blade_damage": (0.4, 1.0),
     "stuck": (0.8, 1.0),
-    "idling": (0.45, 1.0),
+    "idling": (0.5, 1.0),
 }
+
+#: PFCM prototypes per class of the monitor's classifier: one for the tight
+#: classes, two to span a band of the load share, three for motor fault's
+#: spread over the motor-line residual (ε 0.3–0.9). Normal keeps one: a
+#: window past the χ² test whose load still looks healthy — a rotor
+#: transient when the expectation is a steady state — is named normal, not
+#: forced into the nearest fault.
+CLUSTERS_PER_CLASS = {"normal": 1, "motor_fault": 3, "entwined": 2, "blade_damage": 2, "stuck": 1, "idling": 2}
 
 #: Kinds after which the thruster is not used any more (effectiveness 0).
 SWITCH_OFF = ("motor_fault", "stuck", "idling")
 
-#: Detection features (the χ² gate): window residual ratios against the healthy model.
-RESIDUAL_FEATURES = ("speed_ratio", "current_ratio")
 #: Classification features (the PFCM): the motor-line residual and the load share.
 FEATURES = ("motor_line_residual", "load_share")
 #: Floor of the load share's denominator, as a fraction of the expected
@@ -184,9 +209,9 @@ def classifier_features(params: ThrusterParams, command, voltage_V, current_A, s
 def residual_features(params: ThrusterParams, command, voltage_V, current_A, speed_rps, inflow_mps=0.0):
     """(…, 2) residual ratios (ρ_n, ρ_I) of single samples against the healthy
     steady state at ``command`` (normalised), terminal ``voltage_V`` (V) and
-    ``inflow_mps``: ``window_residuals`` with a window of one, so a
-    classifier trained on them reads the monitor's window features. Also
-    returns the expected healthy speed (r/s, signed) for activity checks."""
+    ``inflow_mps``: ``window_residuals`` (the detection features) with a
+    window of one. Also returns the expected healthy speed (r/s, signed)
+    for activity checks."""
     command = np.asarray(command, dtype=float)
     voltage_V = np.asarray(voltage_V, dtype=float)
     exp = steady_state(params, command, np.maximum(voltage_V, 1e-3), inflow_mps)
@@ -199,19 +224,36 @@ def residual_features(params: ThrusterParams, command, voltage_V, current_A, spe
 
 @dataclass
 class Classifier:
-    """A fitted PFCM on residual features with a class name per cluster and
-    the typicality below which a window is "unknown"."""
+    """PFCM prototypes on the classification features, a class name per
+    prototype and the typicality below which a window is "unknown".
 
-    model: PFCM
+    centres (c, 2) in feature units; gamma (c,) each prototype's η_i of
+    Eq. 14 in the standardised space (feature − mean)/scale; m, b, eta the
+    PFCM parameters of memberships (Eq. 15) and typicalities (Eq. 16)."""
+
+    centres: np.ndarray
+    gamma: np.ndarray
+    mean: np.ndarray
+    scale: np.ndarray
     names: tuple[str, ...]
     t_unknown: float
+    m: float = 2.0
+    b: float = 4.0
+    eta: float = 2.0
+
+    def predict(self, features: np.ndarray):
+        """(…, 2) → memberships (…, c) and typicalities (…, c)."""
+        Z = (np.asarray(features, dtype=float) - self.mean) / self.scale
+        D2 = squared_distances(Z, (self.centres - self.mean) / self.scale)
+        return fcm_memberships(D2, self.m), pfcm_typicality(D2, self.gamma, self.b, self.eta)
 
     def classify(self, features: np.ndarray):
-        """features (…, 2) → class names (…,) object array ("unknown" when
-        atypical of every cluster) and the largest typicality (…,)."""
-        pred = self.model.predict(features)
-        t_max = pred.typicality.max(axis=-1)
-        names = np.array(self.names, dtype=object)[pred.label]
+        """features (…, 2) → class names (…,) object array (the prototype of
+        largest membership; "unknown" when atypical of every prototype) and
+        the largest typicality (…,)."""
+        U, T = self.predict(features)
+        t_max = T.max(axis=-1)
+        names = np.array(self.names, dtype=object)[np.argmax(U, axis=-1)]
         return np.where(t_max < self.t_unknown, UNKNOWN, names), t_max
 
 
@@ -224,27 +266,36 @@ def train_classifier(
     labels,
     *,
     inflow_mps=0.0,
-    n_clusters: int = 12,
+    clusters: dict | None = None,
     a: float = 1.0,
     b: float = 4.0,
     seed: int = 0,
     unknown_quantile: float = 0.002,
 ) -> Classifier:
-    """Fit a PFCM on the classification features (``classifier_features``)
-    of labelled telemetry (arrays (n,); labels: FAULT_KINDS names) and name
-    the clusters from the labels (optimal assignment; extra clusters take
-    their majority class). The load share of the non-motor kinds lies on
-    one line, in bands the physics makes adjacent (idling ends at 0.23
-    where blade damage starts at 0.26), and motor fault spreads over
-    ε 0.3–0.9: with six clusters (one per class) the nearest-centre
-    boundary falls inside idling's band and motor fault's half of severities
-    goes to its neighbours; twelve clusters tile the bands so the class
-    boundaries fall between them (held-out accuracy ≥ 99.9 % at |u| ≥ 0.2
-    against 74 % with six). ``t_unknown`` is the ``unknown_quantile``
-    of the training samples' largest typicality: train with the noise of a
-    window (``synthetic_training_set(noise=…/√W)``) so that a window of known
-    class rarely falls below it. Samples below the activity floor are
-    dropped. ``inflow_mps`` (m/s) enters the healthy expectation.
+    """PFCM prototypes of labelled telemetry (arrays (n,); labels:
+    FAULT_KINDS names) on the classification features
+    (``classifier_features``): each kind in ``clusters`` (prototypes per
+    kind, default ``CLUSTERS_PER_CLASS``: the five faults) is clustered by
+    its own PFCM in the space standardised over those kinds' samples, and
+    the prototypes classify together by membership (Eq. 15), with
+    typicality (Eq. 16) for "unknown"; other labels are not used.
+
+    Why per kind: the load share of the non-motor kinds lies on one line
+    in bands the physics makes adjacent (idling ends at 0.20 where blade
+    damage starts at 0.26; blade damage ends at 0.43 just below normal's
+    0.49). One PFCM over all classes (12 clusters, tried first) put its
+    prototypes by density, so some nearest-prototype boundaries fell inside
+    a band, and where depended on the training seed: blade damage 0.5 on
+    normal's side, blade damage 1.0 on idling's for one seed in four. Per
+    kind, each band holds its own prototypes and the boundaries fall in the
+    gaps (idling → blade damage at a load share of 0.195–0.225 for
+    training seeds 0–8, blade damage → entwined at 0.51–0.535).
+
+    ``t_unknown`` is the ``unknown_quantile`` of the training samples'
+    largest typicality: train with the noise of a window
+    (``synthetic_training_set(noise=…/√W)``) so that a window of known class
+    rarely falls below it. Samples below the activity floor are dropped.
+    ``inflow_mps`` (m/s) enters the healthy expectation.
     """
     labels = np.asarray(labels)
     bad = [str(x) for x in np.unique(labels) if x not in FAULT_KINDS]
@@ -253,12 +304,31 @@ def train_classifier(
     X, n_exp = classifier_features(params, command, voltage_V, current_A, speed_rps, inflow_mps)
     active = np.abs(n_exp) >= SPEED_FLOOR_RPS
     X, labels = X[active], labels[active]
-    y = np.array([FAULT_KINDS.index(k) for k in labels])
-    model = PFCM(n_clusters, a=a, b=b, seed=seed).fit(X)
-    pred = model.predict(X)
-    names = map_by_labels(pred.label, y, n_clusters)
-    t_unknown = float(np.quantile(pred.typicality.max(axis=1), unknown_quantile))
-    return Classifier(model, names, t_unknown)
+    clusters = CLUSTERS_PER_CLASS if clusters is None else clusters
+    unknown = [str(k) for k in clusters if k not in FAULT_KINDS]
+    if unknown:
+        raise ParameterError(f"clusters names {', '.join(unknown)}, not fault kinds; use {', '.join(FAULT_KINDS)}")
+    missing = [k for k in clusters if not np.any(labels == k)]
+    if missing:
+        raise DataError(f"training labels have no active sample of {', '.join(missing)}; "
+                        "give every class samples above the activity floor")
+    X = X[np.isin(labels, list(clusters))]
+    labels = labels[np.isin(labels, list(clusters))]
+    mean = X.mean(axis=0)
+    std = X.std(axis=0)
+    scale = np.where(std > 0.0, std, 1.0)
+    Z = (X - mean) / scale
+    rng = np.random.default_rng(seed)
+    centres, gamma, names = [], [], []
+    for kind in clusters:
+        fit = PFCM(int(clusters[kind]), a=a, b=b, seed=rng, standardize=False).fit(Z[labels == kind])
+        centres.append(fit.centres * scale + mean)
+        gamma.append(fit.gamma)
+        names += [kind] * fit.n_clusters
+    clf = Classifier(np.concatenate(centres), np.concatenate(gamma), mean, scale, tuple(names), 0.0, b=b)
+    _, T = clf.predict(X)
+    clf.t_unknown = float(np.quantile(T.max(axis=1), unknown_quantile))
+    return clf
 
 
 def train_from_dataset(params: ThrusterParams, data: dict, severity: dict | None = None, **kwargs) -> Classifier:
