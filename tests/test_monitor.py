@@ -216,4 +216,4 @@ def test_trained_on_mission_data_set(params):
     X, _ = classifier_features(params, te["command"], te["voltage_V"], te["current_A"], te["speed_rps"],
                                te["inflow_mps"])
     kinds, _ = clf.classify(X)
-    assert np.mean(kinds == te["label"]) >= 0.95
+    assert np.mean(kinds == te["label"]) >= 0.97  # 99.6 % measured (single noisy samples, 6000 training rows)
