@@ -1,14 +1,17 @@
 """Online PFCM diagnosis in the closed loop (analytic engine): latency,
 false alarms, weakest severity, cost.
 
-    python bench/diagnosis_latency.py [--part latency|false_alarm|weakest|all]
-                                      [--hours H] [--seeds N]
+    python bench/diagnosis_latency.py [--part latency|false_alarm|weakest|cost|all]
+                                      [--hours H] [--seeds N] [--latency-seeds N] [--speed V]
 
 * latency: time from a fault's onset (20 s) to its correct, stable
   diagnosis (the last diagnosis event of the thruster names the injected
-  kind), per kind at severities 0.5 and 1.0 on F1 (a horizontal thruster
-  at ≈ 0.12 command) and F3 (≈ 0.07 command, a few mA of current); goal
-  ≤ 2 s. Also counts diagnosis events on the other thrusters (goal 0).
+  kind), per kind at severities 0.5 and 1.0 on F1 and F3, for seeds 5…
+  (``--latency-seeds``, default 4); goal ≤ 2 s. At the default 0.15 m/s
+  F1 (a horizontal thruster) runs at a command of ≈ 0.12 (≈ 9 r/s,
+  ≈ 0.07 A) and F3 at ≈ 0.07 (≈ 4.6 r/s, ≈ 0.01 A: at the sensor noise);
+  ``--speed 0.5`` loads them. Also counts diagnosis events on the other
+  thrusters (goal 0).
 * false_alarm: diagnosis events in H hours (default 1) of fault-free
   operation on a 580 m lawnmower path in a 0.08 m/s Gauss–Markov current
   (goal 0), and whether the effectiveness stayed 1.
@@ -32,11 +35,12 @@ from twin.run import run_scenario
 from twin.scenario import parse_scenario
 
 ONSET_S = 20.0
+SEED0 = 5
 LAWNMOWER = [[0, 0], [100, 0], [100, 20], [0, 20], [0, 40], [100, 40], [100, 60], [0, 60], [0, 80], [100, 80]]
 
 
-def scenario(faults=(), seed=5, time_limit_s=40.0, waypoints=None):
-    """A waypoint mission at 0.15 m/s, 3 m depth, 0.08 m/s Gauss–Markov current, PFCM diagnosis."""
+def scenario(faults=(), seed=5, time_limit_s=40.0, waypoints=None, speed_mps=0.15):
+    """A waypoint mission at ``speed_mps`` (0.15 m/s), 3 m depth, 0.08 m/s Gauss–Markov current, PFCM diagnosis."""
     return parse_scenario({
         "name": "diagnosis_bench", "seed": seed,
         "simulation": {"engine": "analytic", "physics_dt_s": 0.01, "control_dt_s": 0.1,
@@ -44,7 +48,7 @@ def scenario(faults=(), seed=5, time_limit_s=40.0, waypoints=None):
         "initial": {"position_m": [0, 0, 3]},
         "path": {"kind": "waypoints", "depth_m": 3.0,
                  "waypoints": waypoints or [[0, 0], [60, 0], [60, 30], [0, 30]]},
-        "mission": {"speed_mps": 0.15},
+        "mission": {"speed_mps": speed_mps},
         "current": {"kind": "gauss_markov", "speed_mps": 0.08, "max_speed_mps": 0.1, "direction_deg": 120,
                     "time_constant_s": 200, "sigma": 0.002, "direction_sigma": 0.01},
         "faults": [dict(f) for f in faults],
@@ -76,20 +80,27 @@ def fault(kind, severity, thruster="F1"):
     return {"kind": kind, "thruster": thruster, "severity": severity, "onset_s": ONSET_S}
 
 
-def part_latency():
-    print("latency: onset 20 s, run to 40 s (goal ≤ 2 s, no other thruster flagged)")
-    print(f"{'kind':14s} {'severity':>8s} {'F1 latency s':>13s} {'F3 latency s':>13s} {'others':>7s}")
-    worst = 0.0
+def part_latency(seeds: int, speed_mps: float):
+    print(f"latency: {speed_mps} m/s mission, onset 20 s, run to 40 s, seeds {SEED0}–{SEED0 + seeds - 1} "
+          "(goal ≤ 2 s, no other thruster flagged); per seed, '-' = not diagnosed by 40 s")
+    print(f"{'kind':14s} {'severity':>8s} {'F1 latency s':>24s} {'F3 latency s':>24s} {'others':>7s}")
+    met = {"F1": 0, "F3": 0}
+    cases = 0
     for kind in FAULT_KINDS[1:]:
         for sev in (0.5, 1.0):
             cells, others = [], 0
             for th in ("F1", "F3"):
-                lat, o = stable_latency(run_scenario(scenario([fault(kind, sev, th)])), th, kind, ONSET_S)
-                others += o
-                cells.append("missed" if lat is None else f"{lat:.1f}")
-                worst = max(worst, np.inf if lat is None else lat)
-            print(f"{kind:14s} {sev:8.2f} {cells[0]:>13s} {cells[1]:>13s} {others:7d}")
-    print(f"worst latency {worst:.1f} s (goal 2 s)")
+                lats = []
+                for seed in range(SEED0, SEED0 + seeds):
+                    res = run_scenario(scenario([fault(kind, sev, th)], seed=seed, speed_mps=speed_mps))
+                    lat, o = stable_latency(res, th, kind, ONSET_S)
+                    others += o
+                    lats.append(lat)
+                    met[th] += lat is not None and lat <= 2.0
+                cells.append(" ".join("-" if x is None else f"{x:.1f}" for x in lats))
+            cases += seeds
+            print(f"{kind:14s} {sev:8.2f} {cells[0]:>24s} {cells[1]:>24s} {others:7d}", flush=True)
+    print(f"within 2 s: F1 {met['F1']}/{cases}, F3 {met['F3']}/{cases} runs")
 
 
 def part_false_alarm(hours: float):
@@ -162,12 +173,14 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--part", default="all", choices=("latency", "false_alarm", "weakest", "cost", "all"))
     ap.add_argument("--hours", type=float, default=1.0)
-    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--seeds", type=int, default=2, help="seeds of the weakest-severity search")
+    ap.add_argument("--latency-seeds", type=int, default=4, help="seeds of the latency table")
+    ap.add_argument("--speed", type=float, default=0.15, help="mission speed of the latency table (m/s)")
     a = ap.parse_args()
     if a.part in ("cost", "all"):
         part_cost()
     if a.part in ("latency", "all"):
-        part_latency()
+        part_latency(a.latency_seeds, a.speed)
     if a.part in ("weakest", "all"):
         part_weakest(a.seeds)
     if a.part in ("false_alarm", "all"):

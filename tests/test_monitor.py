@@ -108,8 +108,8 @@ def test_classifier_held_out_accuracy(params, classifier):
     kinds, _ = classifier.classify(X)
     assert set(classifier.names) == set(FAULT_KINDS)
     # window means (noise/√10) over commands 0.05–1 (log-uniform), 11.5–16 V,
-    # ±0.3 m/s inflow. Measured (2000 per class, training seeds 0–2): 99.1–
-    # 100 % at |u| ≥ 0.2, 98.4–99.5 % at 0.1–0.2, 86–87 % at 0.05–0.1 —
+    # ±0.3 m/s inflow. Measured (2000 per class, training seeds 0–2): 99.4–
+    # 100 % at |u| ≥ 0.2, 98.3–99.6 % at 0.1–0.2, 86 % at 0.05–0.1 —
     # there a current of a few mA is mostly noise and weak faults sit on
     # normal (the monitor's χ² test decides normal there, not the classifier)
     hit = kinds == te["label"]

@@ -384,7 +384,14 @@ def synthetic_training_set(
         if kind == "normal":
             continue
         rows = labels == kind
-        sev[rows] = rng.uniform(*severity[kind], rows.sum())
+        lo, hi = severity[kind]
+        if kind == "idling":
+            # uniform in the load coefficient (1 − s)², as blade damage and
+            # entwined are (theirs is linear in s): the prototypes then tile
+            # idling's band evenly instead of crowding its no-load end
+            sev[rows] = 1.0 - np.sqrt(rng.uniform((1.0 - hi) ** 2, (1.0 - lo) ** 2, rows.sum()))
+        else:
+            sev[rows] = rng.uniform(lo, hi, rows.sum())
         sev_matrix[rows, j] = sev[rows]
     st = steady_state(params, cmd, volt, inflow, sev_matrix)
     z = rng.standard_normal((3, n))
