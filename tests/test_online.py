@@ -85,6 +85,31 @@ def test_entwined_keeps_a_thrust_fraction():
     assert _k_changes_only_at_diagnoses(res)
 
 
+@pytest.mark.parametrize("kind,severity", [("idling", 0.5), ("blade_damage", 1.0), ("idling", 1.0)])
+def test_idling_and_blade_damage_told_apart(kind, severity):
+    # Idling 0.5 (load coefficient 0.25) and blade damage 1.0 (0.35) are the
+    # nearest pair of kinds; with the old K_Q-scaled idling and the ratio
+    # features idling 0.5 was named blade damage for good. Measured: 1.5,
+    # 0.7 and 0.8 s after onset (bench/diagnosis_latency.py, seed 5).
+    fault = {"kind": kind, "thruster": "F1", "severity": severity, "onset_s": ONSET_S}
+    ev = _diagnoses(run_scenario(_scenario([fault], time_limit_s=ONSET_S + 8.0)))
+    assert all(th == "F1" for _, th, _ in ev)
+    assert ev and ev[-1][2] == kind  # the last word is the right kind …
+    first_right = min(t for t, _, k in ev if k == kind and all(k2 == kind for t2, _, k2 in ev if t2 >= t))
+    assert first_right <= ONSET_S + 2.0  # … and it was said within 2 s, for good
+
+
+def test_pfcm_scenario_finds_the_slipping_propeller():
+    from twin.scenario import REPO, load_scenario
+
+    res = run_scenario(load_scenario(REPO / "scenarios" / "obstacles_pfcm_idling.toml"), engine="analytic",
+                       time_limit_s=45.0)
+    ev = _diagnoses(res)
+    assert [(th, kind) for _, th, kind in ev] == [("F2", "idling")]
+    assert 40.0 < ev[0][0] <= 42.0  # onset at 40 s; MuJoCo full run: 40.7 s
+    np.testing.assert_array_equal(res.series["effectiveness"][-1], [1.0, 0.0, 1, 1, 1, 1])
+
+
 def _params():
     import mujoco
 
