@@ -691,105 +691,128 @@ def _side_1(th, d, va, sign):
     return A, th[4] + B, th[0] * sign * d / th[1], th[2]
 
 
+def _rotor_off_1(th, d, va, sign, x0, A, B, C, V, J, h):
+    """The rare regimes of ``_advance_rotor`` for one rotor on floats: C ≤ 0
+    (undriven or braked, the rotor may reach zero speed and restart on the
+    other side). Returns (ω(h), w(λh)), λ the ``_rate`` of the regime it ends in."""
+    x, t_zero, _, _ = _riccati_1(x0, A, B, C, J, h)
+    if t_zero < h:
+        # Through zero: continue from rest on the other side for the rest of the step.
+        A, B, k_V, Qc = _side_1(th, d, va, -sign)
+        C = k_V * V - Qc
+        w = 0.0
+        if C > 0.0:
+            x2 = _riccati_1(0.0, A, B, C, J, h - min(t_zero, h))[0]
+            w = -sign * (x2 if x2 > 0.0 else 0.0)
+    else:
+        w = sign * x
+    return w, _hold_weight_1(math.sqrt(B * B + 4.0 * A * (C if C > 0.0 else 0.0)) / J * h)
+
+
 def _step_vehicle_1(p: ThrusterParams, bat: Battery, ths, omega, u, va, dt):
     """``ThrusterBank._step_batch`` for one vehicle on floats: six commands u,
     inflows va, rotor speeds omega (lists), ths six ``_thruster_1`` tuples.
-    Returns lists omega, v_term, thrust, torque, speed, current and the bus voltage."""
+    Returns one list of 37 floats: terminal voltage, supply current, speed
+    (r/s), thrust, torque, rotor speed ω (six each, in thruster order), then
+    the bus voltage.
+
+    The battery's current law I_j = a_j V_j + b_j, b_j = c_j ω_j
+    (``supply_voltages``) is folded into the rotor passes: each pass sums
+    β = Σ b_j/(1 + R_lead a_j) of the speeds it produces, which is all the
+    next pass needs for its voltages. A driven rotor (C > 0, the common
+    case) is ``_riccati_1`` inlined: its roots are real with x2 < 0 < x1, so
+    it cannot cross zero; ``_rotor_off_1`` takes the rest."""
     J = p.J_rotor
-    sqrt, exp, inf = math.sqrt, math.exp, math.inf  # locals: the loops below are the hot path
-    lead, r_int = bat.lead_ohm, bat.internal_ohm
+    sqrt, exp = math.sqrt, math.exp  # locals: the loops below are the hot path
+    lead, r_int, v_oc = bat.lead_ohm, bat.internal_ohm, bat.open_circuit_V
     db, gamma = p.deadband, p.duty_exponent
-    # Per step: duty (command_to_duty) and the battery's linear current law
-    # I_j = a_j V_j + b_j with b_j = c_j ω_j (supply_voltages).
-    # The rotor equations of the first sub-step come along (start: sign, |ω|, A, B, k_V, Q_c).
-    duty, c, inv_den, start = [], [], [], []
+    # Per step: duty (command_to_duty), c_j and g_j = 1/(1 + R_lead a_j) (supply_voltages).
+    duty, c, g = [], [], []
     alpha = 0.0
-    for uj, th, w0, v in zip(u, ths, omega, va):
+    for uj, th in zip(u, ths):
         a = (abs(uj) - db) / (1.0 - db)
         a = 0.0 if a < 0.0 else (1.0 if a > 1.0 else a)
         d = 0.0 if uj == 0.0 else (a**gamma if uj > 0.0 else -(a**gamma))
         duty.append(d)
         if d == 0.0:
             c.append(0.0)
-            inv_den.append(1.0)
+            g.append(1.0)
         else:
             a_j = d * d / th[1]
             den = 1.0 + lead * a_j
             alpha += a_j / den
             c.append(-(d * th[0] / th[1]))
-            inv_den.append(1.0 / den)
-        sign = (1.0 if w0 > 0.0 else -1.0) if w0 != 0.0 else (-1.0 if d < 0.0 else 1.0)
-        start.append((sign, abs(w0), *_side_1(th, d, v, sign)))
-    v_oc, vbus_den = bat.open_circuit_V, 1.0 + r_int * alpha
-
-    def volts(w):
-        b = [cj * wj for cj, wj in zip(c, w)]
-        beta = 0.0
-        for bj, gj in zip(b, inv_den):
-            beta += bj * gj
-        v_bus = (v_oc - r_int * beta) / vbus_den
-        return [(v_bus - lead * bj) * gj for bj, gj in zip(b, inv_den)], v_bus
-
-    def rotors(start, V, h, weights):
-        """``_advance_rotor`` from the rotor states ``start`` at voltages V over
-        h; unless None, ``weights`` gets the hold weights w(λh) of the regimes
-        the rotors end in (``_hold_weight(_rate(…)·h)``)."""
-        out = []
-        for j, (sign, x0, A, B, k_V, Qc) in enumerate(start):
-            Vj = V[j]
-            C = k_V * Vj - Qc
-            if C > 0.0:
-                # A driven rotor, the common case, inlined from _riccati_1: with
-                # C > 0 the roots are real (disc > B²) and x2 < 0 < x1, no crossing.
-                sq = sqrt(B * B + 4.0 * A * C)
-                x1 = 2.0 * C / (B + sq) if B >= 0.0 else (sq - B) / (2.0 * A)
-                E = exp(-sq * h / J)
-                dx0 = x0 - x1
-                x = x1 + dx0 * E * sq / ((A * x0 + 0.5 * (B + sq)) - A * dx0 * E)
-                t_zero = inf
-            else:
-                x, t_zero, sq, E = _riccati_1(x0, A, B, C, J, h)
-            if t_zero < h:
-                # Through zero: continue from rest on the other side for the rest of the step.
-                A, B, k_V, Qc = _side_1(ths[j], duty[j], va[j], -sign)
-                C = k_V * Vj - Qc
-                w = 0.0
-                if C > 0.0:
-                    x2 = _riccati_1(0.0, A, B, C, J, h - min(t_zero, h))[0]
-                    w = -sign * (x2 if x2 > 0.0 else 0.0)
-                sq = 0.0  # the other side's rate is not the one the Riccati step returned
-            else:
-                w = sign * x
-            out.append(w)
-            if weights is not None:
-                if C > 0.0 and sq > 0.0:
-                    # λ = s/J, and e^(−λh) is the E of the Riccati step.
-                    lam_h = sq * h / J
-                    weights.append(0.5 - lam_h / 6.0 if lam_h < 1e-3 else
-                                   E * (lam_h - 1.0 + E) / ((1.0 - E) * (1.0 - E)))
-                else:
-                    weights.append(_hold_weight_1(math.sqrt(B * B + 4.0 * A * (C if C > 0.0 else 0.0)) / J * h))
-        return out
+            g.append(1.0 / den)
+    vbus_den = 1.0 + r_int * alpha
+    b = [cj * wj for cj, wj in zip(c, omega)]
+    beta = 0.0
+    for bj, gj in zip(b, g):
+        beta += bj * gj
 
     n_sub = max(1, math.ceil(dt / MAX_SUBSTEP_S - 1e-9))
     h = dt / n_sub
-    for k in range(n_sub):
-        if k:
-            start = []
-            for w0, th, d, v in zip(omega, ths, duty, va):
-                sign = (1.0 if w0 > 0.0 else -1.0) if w0 != 0.0 else (-1.0 if d < 0.0 else 1.0)
-                start.append((sign, abs(w0), *_side_1(th, d, v, sign)))
-        v0, _ = volts(omega)
-        weight = []
-        omega_p = rotors(start, v0, h, weight)
-        v_p, _ = volts(omega_p)
-        v_hold = [vp + wj * (v - vp) for v, vp, wj in zip(v0, v_p, weight)]
-        omega = rotors(start, v_hold, h, None)
-    v_term, v_bus = volts(omega)
+    for _ in range(n_sub):
+        # Predictor at V0 = V(ω(t)): ω_p, and the hold weights w(λh).
+        v_bus = (v_oc - r_int * beta) / vbus_den
+        pred = []
+        beta = 0.0
+        for th, d, vj, w0, bj, gj, cj in zip(ths, duty, va, omega, b, g, c):
+            sign = (1.0 if w0 > 0.0 else -1.0) if w0 != 0.0 else (-1.0 if d < 0.0 else 1.0)
+            x0 = abs(w0)
+            if sign > 0.0:  # _side_1
+                A, B = th[5], th[3] - th[7] * vj
+            else:
+                A, B = th[6], th[3] + th[8] * vj
+            if d == 0.0:  # inside the dead band the bridge is open: no current, no back-EMF load
+                k_V = 0.0
+            else:
+                B = th[4] + B
+                k_V = th[0] * sign * d / th[1]
+            Qc = th[2]
+            V0 = (v_bus - lead * bj) * gj
+            C = k_V * V0 - Qc
+            if C > 0.0:
+                sq = sqrt(B * B + 4.0 * A * C)
+                x1 = 2.0 * C / (B + sq) if B >= 0.0 else (sq - B) / (2.0 * A)
+                lam_h = sq * h / J  # λ = s/J, and e^(−λh) is the E of the Riccati step
+                E = exp(-lam_h)
+                dx0 = x0 - x1
+                w = sign * (x1 + dx0 * E * sq / ((A * x0 + 0.5 * (B + sq)) - A * dx0 * E))
+                wt = 0.5 - lam_h / 6.0 if lam_h < 1e-3 else E * (lam_h - 1.0 + E) / ((1.0 - E) * (1.0 - E))
+            else:
+                w, wt = _rotor_off_1(th, d, vj, sign, x0, A, B, C, V0, J, h)
+            bj = cj * w
+            beta += bj * gj
+            pred.append((sign, x0, A, B, k_V, Qc, V0, wt, bj))
+        # Corrector: the same rotors from ω(t) at V_h = V_p + w(λh)(V0 − V_p), V_p = V(ω_p).
+        v_bus = (v_oc - r_int * beta) / vbus_den
+        omega, b = [], []
+        beta = 0.0
+        for (sign, x0, A, B, k_V, Qc, V0, wt, bj), th, d, vj, gj, cj in zip(pred, ths, duty, va, g, c):
+            Vp = (v_bus - lead * bj) * gj
+            V = Vp + wt * (V0 - Vp)
+            C = k_V * V - Qc
+            if C > 0.0:
+                sq = sqrt(B * B + 4.0 * A * C)
+                x1 = 2.0 * C / (B + sq) if B >= 0.0 else (sq - B) / (2.0 * A)
+                E = exp(-(sq * h / J))
+                dx0 = x0 - x1
+                w = sign * (x1 + dx0 * E * sq / ((A * x0 + 0.5 * (B + sq)) - A * dx0 * E))
+            else:
+                w = _rotor_off_1(th, d, vj, sign, x0, A, B, C, V, J, h)[0]
+            omega.append(w)
+            bj = cj * w
+            b.append(bj)
+            beta += bj * gj
+    v_bus = (v_oc - r_int * beta) / vbus_den
     # _outputs
     D, inv_J0_T, inv_J0_Q = p.D, 1.0 / p.J0_T, 1.0 / p.J0_Q
-    thrust, torque, speed, current = [], [], [], []
-    for w, th, d, v, Vj in zip(omega, ths, duty, va, v_term):
+    v_term = [(v_bus - lead * bj) * gj for bj, gj in zip(b, g)]
+    current = [0.0 if d == 0.0 else d * (d * Vj - th[0] * w) / th[1]
+               for w, th, d, Vj in zip(omega, ths, duty, v_term)]
+    speed = [w / TWO_PI for w in omega]
+    thrust, torque = [], []
+    for w, th, v in zip(omega, ths, va):
         n = th[13] * abs(w) / TWO_PI  # the propeller's speed
         if w < 0.0:
             thrust.append(-(th[10] * n * (n * D + v * inv_J0_T)))
@@ -797,9 +820,13 @@ def _step_vehicle_1(p: ThrusterParams, bat: Battery, ths, omega, u, va, dt):
         else:
             thrust.append(th[9] * n * (n * D - v * inv_J0_T))
             torque.append(th[11] * n * (n * D - v * inv_J0_Q))
-        current.append(0.0 if d == 0.0 else d * (d * Vj - th[0] * w) / th[1])
-        speed.append(w / TWO_PI)
-    return omega, v_term, thrust, torque, speed, current, v_bus
+    v_term += current
+    v_term += speed
+    v_term += thrust
+    v_term += torque
+    v_term += omega
+    v_term.append(v_bus)
+    return v_term
 
 
 def _row6(x):
@@ -1008,13 +1035,14 @@ class ThrusterBank:
         if not all(map(math.isfinite, u)):
             raise ParameterError("thruster command must be finite")
         try:
-            omega, v_term, thrust, torque, speed, current, v_bus = _step_vehicle_1(
-                self.params, self.battery, self._effective_one(t), self.omega[0].tolist(), u, va, dt)
+            flat = _step_vehicle_1(self.params, self.battery, self._effective_one(t), self.omega[0].tolist(),
+                                   u, va, dt)
         except ZeroDivisionError:
             return None
+        omega = flat[30:36]
         if not all(map(math.isfinite, omega)):
             self._check_finite(np.array([omega]), t + dt)
-        flat = np.array(v_term + current + speed + thrust + torque + omega + [v_bus])
+        flat = np.array(flat)
         rows = flat[:36].reshape(6, 1, 6)
         self.omega = rows[5]
         self.last = ThrusterOutput(rows[3], rows[4], rows[2], rows[1], rows[0], flat[36:])
