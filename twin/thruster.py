@@ -727,9 +727,9 @@ def _step_vehicle_1(p: ThrusterParams, bat: Battery, ths, omega, u, va, dt):
     lead, r_int, v_oc = bat.lead_ohm, bat.internal_ohm, bat.open_circuit_V
     db, gamma = p.deadband, p.duty_exponent
     # Per step: duty (command_to_duty), c_j and g_j = 1/(1 + R_lead a_j) (supply_voltages).
-    duty, c, g = [], [], []
-    alpha = 0.0
-    for uj, th in zip(u, ths):
+    duty, c, g, b = [], [], [], []
+    alpha = beta = 0.0
+    for uj, th, w0 in zip(u, ths, omega):
         a = (abs(uj) - db) / (1.0 - db)
         a = 0.0 if a < 0.0 else (1.0 if a > 1.0 else a)
         d = 0.0 if uj == 0.0 else (a**gamma if uj > 0.0 else -(a**gamma))
@@ -737,17 +737,19 @@ def _step_vehicle_1(p: ThrusterParams, bat: Battery, ths, omega, u, va, dt):
         if d == 0.0:
             c.append(0.0)
             g.append(1.0)
+            b.append(0.0)
         else:
             a_j = d * d / th[1]
             den = 1.0 + lead * a_j
             alpha += a_j / den
-            c.append(-(d * th[0] / th[1]))
-            g.append(1.0 / den)
+            cj = -(d * th[0] / th[1])
+            gj = 1.0 / den
+            c.append(cj)
+            g.append(gj)
+            bj = cj * w0
+            b.append(bj)
+            beta += bj * gj
     vbus_den = 1.0 + r_int * alpha
-    b = [cj * wj for cj, wj in zip(c, omega)]
-    beta = 0.0
-    for bj, gj in zip(b, g):
-        beta += bj * gj
 
     n_sub = max(1, math.ceil(dt / MAX_SUBSTEP_S - 1e-9))
     h = dt / n_sub
@@ -807,13 +809,14 @@ def _step_vehicle_1(p: ThrusterParams, bat: Battery, ths, omega, u, va, dt):
     v_bus = (v_oc - r_int * beta) / vbus_den
     # _outputs
     D, inv_J0_T, inv_J0_Q = p.D, 1.0 / p.J0_T, 1.0 / p.J0_Q
-    v_term = [(v_bus - lead * bj) * gj for bj, gj in zip(b, g)]
-    current = [0.0 if d == 0.0 else d * (d * Vj - th[0] * w) / th[1]
-               for w, th, d, Vj in zip(omega, ths, duty, v_term)]
-    speed = [w / TWO_PI for w in omega]
-    thrust, torque = [], []
-    for w, th, v in zip(omega, ths, va):
-        n = th[13] * abs(w) / TWO_PI  # the propeller's speed
+    v_term, current, speed, thrust, torque = [], [], [], [], []
+    for w, th, d, v, bj, gj in zip(omega, ths, duty, va, b, g):
+        Vj = (v_bus - lead * bj) * gj
+        v_term.append(Vj)
+        current.append(0.0 if d == 0.0 else d * (d * Vj - th[0] * w) / th[1])
+        s = w / TWO_PI
+        speed.append(s)
+        n = th[13] * abs(s)  # the propeller's speed (r/s)
         if w < 0.0:
             thrust.append(-(th[10] * n * (n * D + v * inv_J0_T)))
             torque.append(-(th[12] * n * (n * D + v * inv_J0_Q)))
