@@ -836,7 +836,7 @@ def _row6(x):
     """x as a list of six floats when it is a scalar, (6,), (1, 6) or (1,)-like; else None."""
     a = np.asarray(x, dtype=float)
     if a.shape == (1, 6):  # the closed loop's case
-        return a[0].tolist()
+        return a.tolist()[0]
     if a.size == 6 and a.shape[-1] == 6 and a.ndim <= 2:
         return a.ravel().tolist()
     if a.size == 1 and a.ndim <= 2:
@@ -921,6 +921,7 @@ class ThrusterBank:
         self._eff_one = self._healthy_one
         self._last_rows = None
         self._sigma = (None, None)
+        self._z = np.empty((3, self.n_vehicles, 6))
         zeros = np.zeros(shape)
         v = np.full(shape, self.battery.open_circuit_V)
         self.last = ThrusterOutput(zeros, zeros.copy(), zeros.copy(), zeros.copy(), v,
@@ -1033,28 +1034,36 @@ class ThrusterBank:
     def _step_one(self, t: float, dt: float, command, inflow_mps):
         """``_step_batch`` for one vehicle on floats; None → take the batch path."""
         u, va = _row6(command), _row6(inflow_mps)
-        if u is None or va is None or not all(map(math.isfinite, va)):
-            return None  # the batch path raises the shape error or diverges on the nan
-        if not all(map(math.isfinite, u)):
+        if u is None or va is None:
+            return None  # the batch path raises the shape error
+        # A sum is finite when every term is (the exact test runs only if it is not: overflow).
+        s = sum(va)
+        if s - s != 0.0 and not all(map(math.isfinite, va)):
+            return None  # the batch path diverges on the nan
+        s = sum(u)
+        if s - s != 0.0 and not all(map(math.isfinite, u)):
             raise ParameterError("thruster command must be finite")
         try:
-            flat = _step_vehicle_1(self.params, self.battery, self._effective_one(t), self.omega[0].tolist(),
+            flat = _step_vehicle_1(self.params, self.battery, self._effective_one(t), self.omega.tolist()[0],
                                    u, va, dt)
         except ZeroDivisionError:
             return None
         omega = flat[30:36]
-        if not all(map(math.isfinite, omega)):
+        s = sum(omega)
+        if s - s != 0.0:
             self._check_finite(np.array([omega]), t + dt)
         flat = np.array(flat)
         rows = flat[:36].reshape(6, 1, 6)
         self.omega = rows[5]
-        self.last = ThrusterOutput(rows[3], rows[4], rows[2], rows[1], rows[0], flat[36:])
-        self._last_rows = (rows, self.last.voltage_V, self.last.current_A, self.last.speed_rps)
-        return self.last
+        voltage, current, speed = rows[0], rows[1], rows[2]
+        self.last = out = ThrusterOutput(rows[3], rows[4], speed, current, voltage, flat[36:])
+        self._last_rows = (rows, voltage, current, speed)
+        return out
 
     def telemetry(self) -> dict:
         """Noisy voltage_V, current_A, speed_rps (n_vehicles, 6) of the last step."""
-        z = self.rng.standard_normal((3, self.n_vehicles, 6))
+        z = self._z  # drawn in place: the same draws as standard_normal((3, n_vehicles, 6)), no allocation
+        self.rng.standard_normal(out=z)
         nz = self.noise
         last, fast = self.last, self._last_rows
         if (fast is not None and last.voltage_V is fast[1] and last.current_A is fast[2]
@@ -1062,9 +1071,9 @@ class ThrusterBank:
             # The same sums as below, element for element, in one operation.
             if self._sigma[0] is not nz:
                 self._sigma = (nz, np.array([nz.voltage_V, nz.current_A, nz.speed_rps]).reshape(3, 1, 1))
-            np.multiply(self._sigma[1], z, out=z)
-            np.add(fast[0][:3], z, out=z)
-            return {"voltage_V": z[0], "current_A": z[1], "speed_rps": z[2]}
+            out = self._sigma[1] * z
+            out += fast[0][:3]
+            return {"voltage_V": out[0], "current_A": out[1], "speed_rps": out[2]}
         return {
             "voltage_V": self.last.voltage_V + nz.voltage_V * z[0],
             "current_A": self.last.current_A + nz.current_A * z[1],
