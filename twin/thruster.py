@@ -721,7 +721,9 @@ def _step_vehicle_1(p: ThrusterParams, bat: Battery, ths, omega, u, va, dt):
     β = Σ b_j/(1 + R_lead a_j) of the speeds it produces, which is all the
     next pass needs for its voltages. A driven rotor (C > 0, the common
     case) is ``_riccati_1`` inlined: its roots are real with x2 < 0 < x1, so
-    it cannot cross zero; ``_rotor_off_1`` takes the rest."""
+    it cannot cross zero; ``_rotor_off_1`` takes the rest. A rotor on an open
+    bridge (d = 0) does not see V: its corrector would repeat the predictor
+    bit for bit, so the predictor's ω_p is kept."""
     J = p.J_rotor
     sqrt, exp = math.sqrt, math.exp  # locals: the loops below are the hot path
     lead, r_int, v_oc = bat.lead_ohm, bat.internal_ohm, bat.open_circuit_V
@@ -785,12 +787,12 @@ def _step_vehicle_1(p: ThrusterParams, bat: Battery, ths, omega, u, va, dt):
                 w, wt = _rotor_off_1(th, d, vj, sign, x0, A, B, C, V0, J, h)
             bj = cj * w
             beta += bj * gj
-            pred.append((sign, x0, A, B, k_V, Qc, V0, wt, bj))
+            pred.append((sign, x0, A, B, k_V, Qc, V0, wt, bj, w))
         # Corrector: the same rotors from ω(t) at V_h = V_p + w(λh)(V0 − V_p), V_p = V(ω_p).
         v_bus = (v_oc - r_int * beta) / vbus_den
         omega, b = [], []
         beta = 0.0
-        for (sign, x0, A, B, k_V, Qc, V0, wt, bj), th, d, vj, gj, cj in zip(pred, ths, duty, va, g, c):
+        for (sign, x0, A, B, k_V, Qc, V0, wt, bj, w), th, d, vj, gj, cj in zip(pred, ths, duty, va, g, c):
             Vp = (v_bus - lead * bj) * gj
             V = Vp + wt * (V0 - Vp)
             C = k_V * V - Qc
@@ -800,8 +802,9 @@ def _step_vehicle_1(p: ThrusterParams, bat: Battery, ths, omega, u, va, dt):
                 E = exp(-(sq * h / J))
                 dx0 = x0 - x1
                 w = sign * (x1 + dx0 * E * sq / ((A * x0 + 0.5 * (B + sq)) - A * dx0 * E))
-            else:
+            elif d != 0.0:
                 w = _rotor_off_1(th, d, vj, sign, x0, A, B, C, V, J, h)[0]
+            # else: an open bridge (d = 0) does not see V, the predictor's ω_p is exact.
             omega.append(w)
             bj = cj * w
             b.append(bj)
