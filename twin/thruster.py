@@ -632,7 +632,7 @@ def _fault_parameters_1(p: ThrusterParams, motor, ent, blade, stuck, idle) -> tu
 def _riccati_1(x0, A, B, C, J, h, sqrt=math.sqrt, exp=math.exp, inf=math.inf):
     """``_riccati`` on floats: (x(h), t_zero, s, E), s = √(B² + 4AC) and
     E = e^(−s h/J) for real roots, (…, 0, 0) for complex ones. (The defaults
-    bind the math functions as locals: this runs twelve times per vehicle step.)"""
+    bind the math functions as locals: a rotor crossing zero runs this twice per pass.)"""
     B2 = B * B
     disc = B2 + 4.0 * A * C
     if disc > 1e-12 * B2:
