@@ -167,6 +167,23 @@ def test_fast_telemetry_draws_the_same_noise_as_the_vectorised_formula(p):
     assert bank.rng.bit_generator.state == rng.bit_generator.state
 
 
+@pytest.mark.parametrize("n_vehicles", [1, 3])
+def test_telemetry_hands_out_fresh_arrays(p, n_vehicles):
+    # The noise is drawn into a buffer kept by the bank: what one call returned
+    # must not change when the next call draws again (the run loop records it).
+    bank = ThrusterBank(p, n_vehicles, rng=np.random.default_rng(8))
+    bank.step(0.0, 0.1, 0.6, 0.0)
+    first = bank.telemetry()
+    kept = {k: v.copy() for k, v in first.items()}
+    second = bank.telemetry()
+    bank.last.voltage_V = bank.last.voltage_V.copy()  # the other formula, after a replaced output
+    third = bank.telemetry()
+    for k in kept:
+        np.testing.assert_array_equal(first[k], kept[k])
+        assert not np.array_equal(second[k], first[k]) and not np.array_equal(third[k], second[k])
+        assert first[k].shape == (n_vehicles, 6)
+
+
 def test_telemetry_follows_a_replaced_output_and_noise(p):
     bank = ThrusterBank(p, 1, rng=np.random.default_rng(3))
     out = bank.step(0.0, 0.1, 0.5, 0.0)
