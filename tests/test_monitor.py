@@ -158,6 +158,33 @@ def test_monitor_diagnoses_each_fault_once(params, classifier):
     assert events[0].as_event().kind == "diagnosis"
 
 
+def test_confirmed_fault_settles_on_accumulated_evidence(params, classifier):
+    # Blade damage 1.0 at a command of 0.12 (≈ 9 r/s, ≈ 70 mA): single
+    # windows sit within noise of idling's boundary. Judged window by window
+    # the five seeds below flipped 40 times in 60 s (measured with the
+    # accumulation switched off); on the evidence summed since the change
+    # point, 6 events, and every run ends on blade damage.
+    cmd = np.full(6, 0.12)
+    healthy = steady_state(params, cmd, 14.0)
+    faulty = steady_state(params, cmd, 14.0, 0.0,
+                          np.stack([severity_vector("blade_damage", 1.0)] + [severity_vector("normal")] * 5))
+    noise = TelemetryNoise()
+    total = 0
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        mon = Monitor(params, classifier)
+        events = []
+        for k in range(600):
+            st = healthy if k < 50 else faulty
+            events += mon.update(0.1 * k, cmd, 14.0, st["voltage_V"] + noise.voltage_V * rng.standard_normal(6),
+                                 st["current_A"] + noise.current_A * rng.standard_normal(6),
+                                 st["speed_rps"] + noise.speed_rps * rng.standard_normal(6),
+                                 expected_speed_rps=healthy["speed_rps"], expected_current_A=healthy["current_A"])
+        assert events and events[-1].kind == "blade_damage" and {e.thruster for e in events} == {"F1"}
+        total += len(events)
+    assert total <= 10
+
+
 def test_unknown_anomaly_is_not_forced_into_a_class(params, classifier):
     mon = Monitor(params, classifier, window=5, confirm=3)
     cmd = np.full(6, 0.6)
@@ -200,6 +227,14 @@ def test_bad_input(params, classifier):
         mon.update(0.0, np.zeros(4), 12.0, np.zeros(6), np.zeros(6), np.zeros(6))
     with pytest.raises(DataError, match=r"training labels broken are not fault kinds; use normal, motor_fault"):
         train_classifier(params, [0.5] * 3, [12.0] * 3, [1.0] * 3, [20.0] * 3, ["normal", "broken", "normal"])
+    with pytest.raises(ParameterError, match=r"Monitor parameter memory=0 must be an integer >= 1"):
+        Monitor(params, classifier, memory=0)
+    st = steady_state(params, np.full(4, 0.5), 12.0)
+    args = (params, np.full(4, 0.5), np.full(4, 12.0), st["current_A"], st["speed_rps"], ["normal"] * 4)
+    with pytest.raises(ParameterError, match=r"clusters names broken, not fault kinds; use normal, motor_fault"):
+        train_classifier(*args, clusters={"normal": 1, "broken": 1})
+    with pytest.raises(DataError, match=r"training labels have no active sample of idling; give every class"):
+        train_classifier(*args, clusters={"normal": 1, "idling": 1})
 
 
 def test_trained_on_mission_data_set(params):

@@ -24,8 +24,8 @@ a given fault, are the same at every command, voltage and inflow
 (d ESC duty, Q_L the shaft load from the motor current, Q_h the healthy
 propeller's torque at the measured speed). ε ≠ 0 only when the motor
 itself is faulty; ℓ = λ/(1 + λ) for the propeller load coefficient λ:
-healthy 0.49, blade damage 0.26–0.43, idling 0–0.23, entwined 0.64–0.75,
-stuck → 1. The earlier classifier clustered (ρ_n, ρ_I) directly: those
+healthy 0.49, blade damage 0.26–0.43, idling 0–0.20 (s ≥ 0.5), entwined
+0.64–0.75, stuck → 1. The earlier classifier clustered (ρ_n, ρ_I) directly: those
 regions move with the command (idling's speed ratio is 1.1 at a command of
 0.07 and 1.9 at 0.5), so a cluster learnt at one operating point misnamed
 faults at another.
@@ -49,11 +49,10 @@ Per window, in order (``Monitor.update``):
    (``TelemetryNoise``: σ_n·√W/Σ|n̂|, σ_I·√W/ΣÎ) and τ_c a model tolerance;
    below ``chi2_alarm`` the window is "normal" whatever the classifier
    says: at low current a ratio is mostly sensor noise.
-3. **Classification** (isolation; a window that passed the χ² test is
-   normal). PFCM prototypes of the five fault kinds (``Classifier``) on
-   (ε, ℓ) give the kind of the largest membership, unless the typicality to every
-   cluster is below ``t_unknown`` — then "unknown" instead of a forced
-   class. A thruster already in a confirmed fault is classified on the
+3. **Classification.** PFCM prototypes per class (``Classifier``) on
+   (ε, ℓ) give the class of the largest membership, unless the typicality
+   to every prototype is below ``t_unknown`` — then "unknown" instead of a
+   forced class. A thruster already in a confirmed fault is classified on the
    evidence gathered since its change point (sums with forgetting over
    ``memory`` samples), so a fault near the sensor noise settles on its
    class instead of flipping between neighbours.
@@ -179,7 +178,7 @@ def load_features(eps, eps_scale, q_load, q_prop, q_expected, tails: bool = Fals
     ``load_terms``: (…, 2) = (motor-line residual Σε/Σd²V, load share
     ΣQ_L/(|ΣQ_L| + ΣQ_h + f·ΣQ̂)), f = ``LOAD_SHARE_FLOOR``. The load share
     is λ/(1 + λ) for a load coefficient λ: 0.49 healthy, 0.26–0.43 blade
-    damage, 0–0.23 idling, 0.64–0.75 entwined, → 1 stuck, in (−1, 1)
+    damage, 0–0.20 idling (s ≥ 0.5), 0.64–0.75 entwined, → 1 stuck, in (−1, 1)
     always. tails=True: newest-first samples, (…, W, 2) for every tail as
     in ``window_residuals``."""
     terms = (eps, eps_scale, q_load, q_prop, q_expected)
@@ -274,22 +273,22 @@ def train_classifier(
 ) -> Classifier:
     """PFCM prototypes of labelled telemetry (arrays (n,); labels:
     FAULT_KINDS names) on the classification features
-    (``classifier_features``): each kind in ``clusters`` (prototypes per
-    kind, default ``CLUSTERS_PER_CLASS``: the five faults) is clustered by
-    its own PFCM in the space standardised over those kinds' samples, and
+    (``classifier_features``): each class in ``clusters`` (prototypes per
+    class, default ``CLUSTERS_PER_CLASS``) is clustered by its own PFCM in
+    the space standardised over those classes' samples, and
     the prototypes classify together by membership (Eq. 15), with
     typicality (Eq. 16) for "unknown"; other labels are not used.
 
-    Why per kind: the load share of the non-motor kinds lies on one line
+    Why per class: the load share of the non-motor kinds lies on one line
     in bands the physics makes adjacent (idling ends at 0.20 where blade
     damage starts at 0.26; blade damage ends at 0.43 just below normal's
     0.49). One PFCM over all classes (12 clusters, tried first) put its
     prototypes by density, so some nearest-prototype boundaries fell inside
     a band, and where depended on the training seed: blade damage 0.5 on
     normal's side, blade damage 1.0 on idling's for one seed in four. Per
-    kind, each band holds its own prototypes and the boundaries fall in the
-    gaps (idling → blade damage at a load share of 0.195–0.225 for
-    training seeds 0–8, blade damage → entwined at 0.51–0.535).
+    class, each band holds its own prototypes and the boundaries fall in
+    the gaps (idling → blade damage at a load share of 0.21–0.24,
+    blade damage → normal at 0.415–0.43, for training seeds 0–8).
 
     ``t_unknown`` is the ``unknown_quantile`` of the training samples'
     largest typicality: train with the noise of a window
@@ -671,7 +670,8 @@ class Monitor:
             if self._streak[i] >= need:
                 self._class[i] = kind
                 self._pending[i], self._streak[i] = None, 0
-                self._acc[:, i] = tail_sums[:, r] if not held[r] else self._acc[:, i]
+                if not held[r]:  # a new fault: its evidence starts at its change point
+                    self._acc[:, i] = tail_sums[:, r]
                 self._confirm(i)
                 events.append(DiagnosisEvent(float(t), self.names[i], kind, float(self._severity[i]),
                                              float(t_max[r]), float(self._k[i])))
