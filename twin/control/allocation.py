@@ -622,11 +622,17 @@ class Allocator:
             plan = self.plan_for(k, check=False)
             row, tau2, lead = plan.row_of(tau.shape[0]), tau, tau.shape[:-1]
             lo, hi = T_min.reshape(-1, m), T_max.reshape(-1, m)
-        n = row.size
+        return _solve(plan, row, tau2, lo, hi, self.max_iter, self.warm_start(plan, row.size), lead)
+
+    def warm_start(self, plan: AllocationPlan, n: int) -> tuple:
+        """(f (n, m), working set (n, m), warm (n,)): each vehicle's last
+        saturated stage A under ``plan``, updated in place by the solver;
+        fresh (nothing warm) for a new plan or vehicle count."""
+        m = self.B.shape[1]
         warm = self._warm
         if warm is None or warm[0] is not plan or warm[3].size != n:
             warm = self._warm = (plan, np.empty((n, m)), np.empty((n, m), dtype=np.int8), np.zeros(n, dtype=bool))
-        return _solve(plan, row, tau2, lo, hi, self.max_iter, warm[1:], lead)
+        return warm[1:]
 
 
 @dataclass(frozen=True)

@@ -19,14 +19,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from twin.control.allocation import Allocator, MissionRequirements, mission_capability
-from twin.control.autopilot import Autopilot, gains_from_vehicle
-from twin.control.fuzzy import FuzzyController
-from twin.control.guidance import LosGuidance, ground_velocity
+from twin.control.allocation import Allocator, MissionRequirements, _allocate_vehicles, mission_capability
+from twin.control.autopilot import Autopilot, _autopilot_vehicles, gains_from_vehicle
+from twin.control.fuzzy import FuzzyController, mamdani
+from twin.control.guidance import LosGuidance, _guide_vehicles, ground_velocity_of
 from twin.errors import ParameterError
-from twin.thruster import ThrusterParams, command_for_thrust, thrust_limits
+from twin.thruster import ThrusterParams, _check_inputs, _healthy_command, _raise_for, thrust_limits
 
 SPEED_REFERENCES = ("ground", "water")
 # The mission ends when the guidance reaches the path's end (its station, the
@@ -80,6 +81,11 @@ class ControlStack:
         self._limits_V = None
         self._limits = None
         self.requirements = MissionRequirements.from_vehicle(vehicle)
+        f = self.fuzzy
+        rows = (f._means, f._widths, f._out_mfs) if self.fuzzy_means is None else f._batch_rows(self.fuzzy_means)
+        # What ``stack_step`` takes of the fuzzy controller: means, widths, the grids, the output MFs.
+        self._fuzzy_rows = (rows[0], rows[1], f.e_grid, f.e_dot_grid, f.out_grid, rows[2])
+        self._no_prev = np.zeros((n, 6))
 
     def limits(self, supply_V: float):
         """Healthy thrust limits (N) at the supply voltage, cached to 0.05 V."""
@@ -95,33 +101,100 @@ class ControlStack:
         return mission_capability(self.vehicle.allocation_matrix, k_row, lo, hi, self.requirements)
 
     def step(self, eta, nu, k, supply_V, inflow, dt: float, nu_c=None) -> StepInfo:
-        """One control step; ``nu_c`` (n, 6) the current in body axes (needed
-        for the "water" speed reference). Inputs come from the engine and the
-        loop, already float (n, 6); the components skip their input checks."""
-        psi = eta[:, 5]
-        g = self.guidance.update(eta[:, :2], ground_velocity(eta, nu), heading=psi, dt=dt, check=False)
-        if self.fuzzy_means is None:
-            d_chi = self.fuzzy.evaluate(g.e, g.e_dot, check=False)
-        else:
-            d_chi = self.fuzzy.evaluate_batch(self.fuzzy_means, g.e, g.e_dot, check=False)
-        chi = g.psi_path + d_chi
-        speed = np.where(g.done, 0.0, self.speed)
-        if self.speed_reference == "ground":
-            # Ground velocity along the commanded course, in body axes (level approx.).
-            c, s = np.cos(chi - psi), np.sin(chi - psi)
-            u_ref, v_ref, nu_meas = speed * c, speed * s, nu
-        else:
-            # Seed-like: surge at the mission speed through the water, no sway;
-            # the current sets the vehicle off and the heading must crab.
-            u_ref, v_ref = speed, np.zeros(self.n)
-            nu_meas = nu.copy()
-            nu_meas[:, :2] -= nu_c[:, :2]
-        setpoint = np.column_stack([u_ref, v_ref, np.full(self.n, self.path.depth), np.zeros(self.n), np.zeros(self.n), chi])
-        tau = self.autopilot.step(setpoint, eta, nu_meas, dt, check=False)
+        """One control step (``stack_step``, one compiled call); ``nu_c`` (n, 6)
+        the current in body axes (read for the "water" speed reference).
+        Inputs come from the engine and the loop, already float (n, 6); the
+        components skip their input checks. Advances the guidance station,
+        the ILOS and autopilot integrators and the allocator's warm start."""
+        gd, ap = self.guidance, self.autopilot
+        plan = self.allocator.plan_for(k, check=False)
+        warm = self.allocator.warm_start(plan, self.n)
         lo, hi = self.limits(float(supply_V.sum() / supply_V.size))
-        f = self.allocator(tau, np.asarray(k, dtype=float), lo, hi, check=False).thrust
-        command = command_for_thrust(self.params, f, np.asarray(supply_V)[:, None], inflow)
-        return StepInfo(g.e, g.e_dot, chi, d_chi, tau, command, g.done, g.done & (np.abs(g.e) <= ARRIVAL_RADIUS_M))
+        have_prev = ap.setpoint_prev is not None
+        if have_prev and ap._fresh is not None:
+            raise ParameterError("the control stack does not reset single autopilots; reset the whole stack")
+        s = gd.search
+        out = stack_step(
+            eta, nu, np.zeros((self.n, 6)) if nu_c is None else nu_c, supply_V, inflow, float(dt),
+            self.speed, self.path.depth, self.speed_reference == "water",
+            gd.path.geometry, gd.station, gd.e_int, gd.done, gd.lookahead, gd.kappa, gd.crab, gd.done_distance,
+            s["ahead"], s["behind"], s["jump"],
+            *self._fuzzy_rows,
+            ap.gains._table, ap.gains.net_buoyancy, ap.gains.anti_windup, ap.integral,
+            ap.setpoint_prev if have_prev else self._no_prev, have_prev,
+            plan.B_k, plan.A, plan.A_pinv, plan.E, plan.sqrt_q, plan.rows, plan.free_A, plan.free_E,
+            plan.free_known, plan.row_of(self.n), lo[None], hi[None], self.allocator.max_iter, *warm,
+            self.params._core)
+        e, e_dot, chi, d_chi, tau, command, setpoint, status = out
+        _raise_for(status, supply_V, "thrust_N")
+        ap.setpoint_prev = setpoint
+        return StepInfo(e, e_dot, chi, d_chi, tau, command, gd.done.copy(), gd.done & (np.abs(e) <= ARRIVAL_RADIUS_M))
+
+
+@numba.njit(cache=True)
+def stack_step(eta, nu, nu_c, supply_V, inflow, dt, speed, depth, water,
+               geo, station, e_int, done, lookahead, kappa, crab, done_distance, ahead, behind, jump,
+               f_means, f_widths, e_grid, e_dot_grid, y, out_mfs,
+               gains, net_buoyancy, anti_windup, integral, setpoint_prev, have_prev,
+               B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, plan_row, lo, hi, max_iter,
+               warm_f, warm_side, warm, P):
+    """The stack of the module docstring for n vehicles, in one compiled call.
+
+    Guidance (``_guide_vehicles`` on the kept station; station, e_int (Euler
+    over dt) and the latched done updated in place) → Δψ = −u of Table 1
+    (``mamdani``) → ψ_d = ψ_path + Δψ and the speed setpoints of the speed
+    reference (``water``: surge ``speed`` through the water, no sway; else
+    the ground velocity along ψ_d in body axes; zero speed once done) →
+    autopilots (``_autopilot_vehicles``; integral updated in place) →
+    allocation (``_allocate_vehicles``, limits lo, hi (1, m) N) → the healthy
+    inverse thruster model at the supply voltage and inflow (``_healthy_command``).
+    Returns e, ė, ψ_d, Δψ (n,), τ, command, setpoint (n, 6) and the command
+    status (0, or ``_check_inputs``' code)."""
+    n = eta.shape[0]
+    p = np.empty((n, 2))
+    v = np.empty((n, 2))
+    for i in range(n):
+        p[i, 0], p[i, 1] = eta[i, 0], eta[i, 1]
+        v[i, 0], v[i, 1] = ground_velocity_of(eta[i, 3], eta[i, 4], eta[i, 5], nu[i, 0], nu[i, 1], nu[i, 2])
+    g, now_done = _guide_vehicles(geo, p, v, station, True, e_int, eta[:, 5].copy(), crab, lookahead, kappa,
+                                  done_distance, ahead, behind, jump)
+    e, e_dot, psi_path = g[0].copy(), g[1].copy(), g[2]
+    u = np.empty(n)
+    mamdani(e, e_dot, f_means, f_widths, e_grid, e_dot_grid, y, out_mfs, u)
+    d_chi = -u
+    chi = psi_path + d_chi
+    setpoint = np.zeros((n, 6))
+    nu_meas = nu.copy()
+    for i in range(n):
+        station[i] = g[4, i]
+        e_int[i] += dt * g[5, i]
+        done[i] = done[i] or now_done[i]
+        s = 0.0 if done[i] else speed
+        if water:
+            setpoint[i, 0] = s
+            nu_meas[i, 0] -= nu_c[i, 0]
+            nu_meas[i, 1] -= nu_c[i, 1]
+        else:
+            setpoint[i, 0] = s * np.cos(chi[i] - eta[i, 5])
+            setpoint[i, 1] = s * np.sin(chi[i] - eta[i, 5])
+        setpoint[i, 2] = depth
+        setpoint[i, 5] = chi[i]
+    tau, new_integral = _autopilot_vehicles(gains, net_buoyancy, anti_windup, setpoint, eta, nu_meas, integral, dt,
+                                            setpoint_prev if have_prev else setpoint)
+    integral[:, :] = new_integral
+    thrust = _allocate_vehicles(B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, plan_row, tau, lo, hi,
+                                max_iter, warm_f, warm_side, warm)[0]
+    command = np.empty((n, thrust.shape[1]))
+    V = np.empty(thrust.shape[1])
+    status = 0
+    for i in range(n):
+        V[:] = supply_V[i]
+        status = max(status, _check_inputs(V, thrust[i]))
+    if status == 0:
+        for i in range(n):
+            for j in range(thrust.shape[1]):
+                command[i, j] = _healthy_command(P, thrust[i, j], supply_V[i], inflow[i, j])
+    return e, e_dot, chi, d_chi, tau, command, setpoint, status
 
 
 def thruster_inflow(vehicle, nu, nu_c) -> np.ndarray:
