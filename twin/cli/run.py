@@ -1,4 +1,4 @@
-"""``twin run SCENARIO``: one closed-loop run, a metrics table, a recording."""
+"""``twin run SCENARIO``: one closed-loop run, a metrics table, a recording and/or a live Rerun view."""
 
 from __future__ import annotations
 
@@ -15,7 +15,13 @@ def register(sub) -> None:
     p.add_argument("scenario", help="scenario: a TOML file or a packaged name (twin scenarios lists them)")
     p.add_argument("--engine", choices=("mujoco", "analytic"), help="override the scenario's engine")
     p.add_argument("--out", help="recording file (default out/recordings/<scenario>.rrd)")
-    p.add_argument("--no-record", action="store_true", help="do not write a recording")
+    p.add_argument("--no-record", action="store_true", help="do not write a recording file")
+    p.add_argument("--live", action="store_true",
+                   help="stream the run to a Rerun viewer while it runs (spawned, or the one at --connect); "
+                        "no file unless --out is given too")
+    p.add_argument("--connect", metavar="URL",
+                   help="with --live (implied): stream to the viewer/server at this Rerun gRPC URL, "
+                        "e.g. rerun+http://127.0.0.1:9876/proxy, instead of spawning one")
     p.add_argument("--seed", type=int, help="override the scenario's seed")
     p.add_argument("--time-limit", type=float, help="stop after this many simulated seconds (shortens the scenario)")
     p.add_argument("--plot", metavar="DIR", help="also write seed-style PNG figures (path, error) into DIR")
@@ -50,7 +56,7 @@ def _progress(stream):
     return show
 
 
-def _table(m: dict, recording) -> str:
+def _table(m: dict, recording, url=None) -> str:
     rows = [
         ("scenario", m["scenario"]), ("engine", m["engine"]), ("seed", m["seed"]),
         ("simulated time", f"{m['sim_time_s']:.1f} s"), ("wall time", f"{m['wall_time_s']:.1f} s"),
@@ -65,6 +71,8 @@ def _table(m: dict, recording) -> str:
     out = [f"{k:<{w}}  {v}" for k, v in rows]
     if recording:
         out.append(f"{'recording':<{w}}  {recording}   (open it with: rerun {recording})")
+    if url:
+        out.append(f"{'live stream':<{w}}  {url}")
     return "\n".join(out)
 
 
@@ -74,7 +82,11 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario)
     if args.time_limit is not None and not args.time_limit > 0:
         raise InputError(f"--time-limit {args.time_limit} must be > 0 s")
-    record = scenario.recording.enabled and not args.no_record
+    live = args.live or args.connect is not None
+    if args.no_record and args.out:
+        raise InputError("--no-record and --out contradict each other; drop one (with --live, --no-record streams only)")
+    # A file: --out, or the scenario's default recording unless streaming live instead.
+    record = not args.no_record and (args.out is not None or (scenario.recording.enabled and not live))
     rec_path = _writable(Path(args.out) if args.out else scenario.recording_path()) if record else None
     if args.plot:
         try:
@@ -84,21 +96,33 @@ def run(args) -> int:
         if not os.access(args.plot, os.W_OK):
             raise DataError(f"the plot folder {args.plot!r} is not writable; pass a writable --plot DIR")
 
+    url = None
+    if live:
+        from twin.record.live import spawn_viewer
+
+        # A bad URL or nothing listening is refused by the Recorder, before the run.
+        url = args.connect if args.connect is not None else spawn_viewer()
+
     from twin.run import run_scenario
 
     progress = None if args.json else _progress(sys.stderr)
     seed = scenario.seed if args.seed is None else args.seed
     result = None
     failure = None
+    stream_error = None
     try:
-        if record:
+        if record or live:
             from twin.record import Recorder
             from twin.vehicle import load_model
 
             with Recorder(rec_path, model=load_model(scenario.mjcf), recording_id=f"{scenario.name}-{seed}",
-                          flush_every=scenario.recording.flush_every) as recorder:
-                result = run_scenario(scenario, engine=args.engine, recorder=recorder,
-                                      time_limit_s=args.time_limit, progress=progress, seed=seed)
+                          flush_every=scenario.recording.flush_every, stream=url) as recorder:
+                try:
+                    result = run_scenario(scenario, engine=args.engine, recorder=recorder,
+                                          time_limit_s=args.time_limit, progress=progress, seed=seed)
+                finally:
+                    recorder.close()
+                    stream_error = recorder.stream_error
         else:
             result = run_scenario(scenario, engine=args.engine, time_limit_s=args.time_limit, progress=progress, seed=seed)
     except (KeyboardInterrupt, TwinError) as exc:
@@ -108,6 +132,9 @@ def run(args) -> int:
         result = getattr(exc, "run_result", None)
     if progress is not None:
         sys.stderr.write("\n")
+    if stream_error is not None:
+        print(f"twin run: warning: the live stream to {url} was lost ({stream_error})"
+              + (f"; the recording {rec_path} has the whole run" if rec_path else ""), file=sys.stderr)
 
     if result is not None and args.plot:
         from twin.plots import plot_run
@@ -117,11 +144,11 @@ def run(args) -> int:
 
     if failure is not None:
         what = "interrupted" if isinstance(failure, KeyboardInterrupt) else f"failed: {failure}"
-        saved = f"; the recording {rec_path} holds everything simulated so far" if record else ""
+        saved = f"; the recording {rec_path} holds everything simulated so far" if rec_path else ""
         t = result.metrics["sim_time_s"] if result is not None else 0.0
         print(f"twin run: {what} at t = {t:.1f} s{saved}", file=sys.stderr)
         if result is not None and not args.json:
-            print(_table(result.metrics, rec_path), file=sys.stderr)
+            print(_table(result.metrics, rec_path, url), file=sys.stderr)
         return 130 if isinstance(failure, KeyboardInterrupt) else 1
 
     m = result.metrics
@@ -131,9 +158,10 @@ def run(args) -> int:
                                  "min_error_m", "max_error_m", "completed", "surfaced")}
         out["events"] = [e.as_dict() for e in result.events]
         out["recording"] = str(rec_path) if rec_path else None
+        out["live"] = url
         print(json.dumps(out))
     else:
-        print(_table(m, rec_path))
+        print(_table(m, rec_path, url))
         for e in result.events:
             print(f"  {e.time_s:8.1f} s  {e.kind:<13s} {e.thruster or '':<3s} {e.detail}")
     return 0 if (m["completed"] or m["surfaced"]) else 1

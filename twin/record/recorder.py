@@ -1,7 +1,9 @@
-"""The stateful shell: one open Rerun stream, the step buffers and what carries across flushes."""
+"""The stateful shell: one open Rerun stream (file, live viewer or both), the step buffers and what
+carries across flushes."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import mujoco
@@ -13,6 +15,7 @@ from twin.faults import THRUSTER_NAMES
 from twin.record.blueprint import blueprint
 from twin.record.entities import STANDARD, Columns, series_entity
 from twin.record.events import event_columns
+from twin.record.live import grpc_sink
 from twin.record.scene import path_and_obstacles, vehicle_geometry, vehicle_static
 from twin.record.series import Buffer, derived_columns, other_series_names, scalar_columns, series_names, write_step
 from twin.result import Event
@@ -20,10 +23,13 @@ from twin.vehicle import load_model
 
 
 class Recorder:
-    """Write one run to a Rerun ``.rrd`` file, buffering steps in numpy.
+    """Write one run to a Rerun ``.rrd`` file and/or stream it live to a viewer, buffering steps in numpy.
 
     ``Recorder(path, model=..., recording_id=...)`` opens the file (its
-    parent folder must exist), stores the blueprint, logs the MJCF geometry
+    parent folder must exist); ``stream=URL`` (a Rerun gRPC URL such as
+    ``rerun+http://127.0.0.1:9876/proxy``, see ``twin.record.live``) also or,
+    with ``path=None``, only sends the same data to the viewer or server
+    listening there. It stores the blueprint, logs the MJCF geometry
     of ``model`` (an ``MjModel`` or an MJCF path) once as static data and
     then takes one control step per ``append``. Every ``flush_every`` steps,
     and on ``close``, the buffered steps go out with ``send_columns``.
@@ -34,6 +40,12 @@ class Recorder:
     The vehicle is the MJCF body with a free joint. ``force_scale`` (m/N)
     sets the thrust arrows' length, ``current_scale`` (s) the current
     arrow's (a 0.1 m/s current at 10 s is drawn 1 m long).
+
+    ``flush_interval_s`` (wall s) also flushes when that long has passed since
+    the last flush, so a live viewer follows the run; by default 0.25 s when
+    streaming, off otherwise. Only chunk boundaries depend on it, not the
+    data. If the live connection breaks during the run the file still gets
+    everything; ``stream_error`` then holds the reason (None otherwise).
     """
 
     def __init__(
@@ -47,6 +59,8 @@ class Recorder:
         thruster_names=THRUSTER_NAMES,
         force_scale: float = 0.01,
         current_scale: float = 10.0,
+        stream: str | None = None,
+        flush_interval_s: float | None = None,
     ):
         if isinstance(model, (str, Path)):
             model = load_model(model)
@@ -59,9 +73,18 @@ class Recorder:
                 raise ParameterError(f"Recorder {name}={value!r} must be a positive finite number")
         if not recording_id or not isinstance(recording_id, str):
             raise ParameterError("Recorder recording_id must be a non-empty string (e.g. '<scenario>-<seed>')")
-        self.path = Path(path)
-        if not self.path.parent.is_dir():
+        if path is None and stream is None:
+            raise ParameterError("Recorder needs a file path, a live stream URL (stream=...) or both")
+        if flush_interval_s is None:
+            flush_interval_s = 0.25 if stream is not None else np.inf
+        if not flush_interval_s > 0:
+            raise ParameterError(f"Recorder flush_interval_s={flush_interval_s!r} must be > 0 (wall seconds)")
+        self.path = None if path is None else Path(path)
+        if self.path is not None and not self.path.parent.is_dir():
             raise DataError(f"recording folder {str(self.path.parent)!r} does not exist; create it or pick another path")
+        self.stream = stream
+        self.stream_error: str | None = None
+        sinks = [] if stream is None else [grpc_sink(stream)]
 
         self.flush_every = int(flush_every)
         self.force_scale = float(force_scale)
@@ -80,10 +103,14 @@ class Recorder:
         self._events: list[tuple[float, int, Event]] = []
         self._named: set[str] = set()
         self._closed = False
+        self.flush_interval_s = float(flush_interval_s)
+        self._last_flush = time.perf_counter()
 
         self._rec = rr.RecordingStream(application_id, recording_id=recording_id)
         try:
-            self._rec.save(self.path, default_blueprint=self.blueprint())
+            if self.path is not None:
+                sinks.append(rr.FileSink(self.path))
+            self._rec.set_sinks(*sinks, default_blueprint=self.blueprint())
         except RuntimeError as exc:
             raise DataError(f"cannot write recording {str(self.path)!r}: {str(exc).splitlines()[0]}") from None
         self._rec.set_log_time_enabled(False)
@@ -122,7 +149,7 @@ class Recorder:
         self._last_time = t
         self._count += 1
         self._steps += 1
-        if self._count == self.flush_every:
+        if self._count == self.flush_every or time.perf_counter() - self._last_flush >= self.flush_interval_s:
             self.flush()
 
     def add_event(self, event: Event) -> None:
@@ -134,8 +161,9 @@ class Recorder:
         self._events.append((float(event.time_s), max(self._steps - 1, 0), event))
 
     def flush(self) -> None:
-        """Send the buffered steps and events to the file as columns."""
+        """Send the buffered steps and events to the file and/or stream as columns."""
         self._check_open("flush")
+        self._last_flush = time.perf_counter()
         n = self._count
         if n:
             times = self._times[:n]
@@ -172,7 +200,7 @@ class Recorder:
     # -------------------------------------------------------------- lifetime
     def _check_open(self, what: str) -> None:
         if self._closed:
-            raise DataError(f"Recorder.{what}: recording {str(self.path)!r} is closed; open a new Recorder")
+            raise DataError(f"Recorder.{what}: recording {str(self.path or self.stream)!r} is closed; open a new Recorder")
 
     @property
     def steps(self) -> int:
@@ -180,14 +208,19 @@ class Recorder:
         return self._steps
 
     def close(self) -> None:
-        """Flush what is buffered and end the stream so the footer is written. Idempotent."""
+        """Flush what is buffered and end the stream so the footer is written. Idempotent.
+
+        A live connection lost on the way is noted in ``stream_error``, not raised."""
         if self._closed:
             return
         try:
             self.flush()
         finally:
             self._closed = True
-            self._rec.flush()
+            try:
+                self._rec.flush()
+            except RuntimeError as exc:  # the gRPC sink lost its viewer; the file sink is unaffected
+                self.stream_error = str(exc).splitlines()[0] if str(exc) else "live stream lost"
             self._rec.disconnect()
 
     def __enter__(self) -> "Recorder":

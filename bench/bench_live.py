@@ -1,0 +1,117 @@
+"""Cost of watching a run live: one scenario without recording, with a file recording, streamed to a gRPC server.
+
+The same ``twin.run.run_scenario`` call three ways, in this process, in this
+order: no recorder (baseline); a ``Recorder`` writing an ``.rrd`` file; a
+``Recorder`` streaming to a headless Rerun gRPC server (``rerun
+--serve-grpc``, a separate process started here, the stand-in for a viewer:
+no display needed) with its default 0.25 s live flush interval. Each is
+repeated ``--repeat`` times and the best wall time kept; the recorder's time
+includes closing it (the final flush to the file or the server).
+
+Goal: live ≤ 1.2 × no recording.
+
+    python bench/bench_live.py                         # obstacles, the full 864 s mission
+    python bench/bench_live.py sine --time-limit 300
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import socket
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+from twin.record import Recorder
+from twin.run import run_scenario
+from twin.scenario import load_scenario
+from twin.vehicle import load_model
+
+GOAL = 1.2
+
+
+def rerun_binary() -> str | None:
+    try:
+        import rerun_cli
+
+        binary = Path(rerun_cli.__file__).parent / "rerun"
+        if binary.exists():
+            return str(binary)
+    except ImportError:
+        pass
+    return shutil.which("rerun")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def serve() -> tuple[subprocess.Popen, str]:
+    binary = rerun_binary()
+    if binary is None:
+        raise SystemExit("bench_live: no rerun binary (pip install rerun-sdk)")
+    port = free_port()
+    proc = subprocess.Popen([binary, "--serve-grpc", "--port", str(port), "--server-memory-limit", "2GiB"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    for _ in range(200):
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.2).close()
+            return proc, f"rerun+http://127.0.0.1:{port}/proxy"
+        except OSError:
+            time.sleep(0.1)
+    proc.kill()
+    raise SystemExit("bench_live: rerun --serve-grpc did not listen within 20 s")
+
+
+def timed(scenario, args, **recorder_kw) -> tuple[float, float]:
+    """(wall s, simulated s) of one run, the recorder's close included."""
+    t0 = time.perf_counter()
+    if recorder_kw:
+        with Recorder(model=load_model(scenario.mjcf), recording_id=f"{scenario.name}-bench",
+                      flush_every=scenario.recording.flush_every, **recorder_kw) as rec:
+            result = run_scenario(scenario, recorder=rec, time_limit_s=args.time_limit)
+    else:
+        result = run_scenario(scenario, time_limit_s=args.time_limit)
+    return time.perf_counter() - t0, result.metrics["sim_time_s"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", nargs="?", default="obstacles")
+    ap.add_argument("--time-limit", type=float, help="simulated seconds (default: the whole scenario)")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per variant; the best wall time is kept")
+    args = ap.parse_args()
+    scenario = load_scenario(args.scenario)
+    proc, url = serve()
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            rrd = Path(tmp) / "bench.rrd"
+            variants = {
+                "no recording": {},
+                "file (.rrd)": {"path": rrd},
+                "live (gRPC server)": {"path": None, "stream": url},
+            }
+            best, sim = {}, 0.0
+            for _ in range(args.repeat):
+                for name, kw in variants.items():
+                    wall, sim = timed(scenario, args, **kw)
+                    best[name] = min(best.get(name, wall), wall)
+            size_mb = rrd.stat().st_size / 1e6
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    base = best["no recording"]
+    print(f"{args.scenario}: {sim:.0f} s simulated ({sim / 0.1:.0f} control steps), best of {args.repeat}")
+    for name, wall in best.items():
+        extra = f"   file {size_mb:.1f} MB" if name.startswith("file") else ""
+        print(f"  {name:<20s} {wall:6.2f} s wall   ×{wall / base:5.2f}{extra}")
+    ratio = best["live (gRPC server)"] / base
+    print(f"live / no recording = {ratio:.2f} (goal ≤ {GOAL}): {'met' if ratio <= GOAL else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()
