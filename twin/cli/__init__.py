@@ -26,6 +26,7 @@ SUBCOMMANDS = [
     "compare",
     "sweep",
     "scenarios",
+    "view",
 ]
 
 
