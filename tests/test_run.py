@@ -220,3 +220,31 @@ def test_the_monitors_and_current_fields_are_the_declared_interfaces():
         assert isinstance(field, CurrentField)
         assert field.velocity(1.0, np.zeros((2, 3))).shape[-1] == 3 and field.describe()
     np.testing.assert_array_equal(batch.velocity(5.0, np.ones((2, 3))), batch.v)
+
+
+def test_current_and_inflow_is_the_flow_each_thruster_meets():
+    # Independent reference: per thruster, ν_c = [Rᵀ v_c ; 0] and the axial
+    # inflow a_i · (v − v_c,b + ω × r_i) with numpy's cross product; the
+    # kernel uses the identity a·(ω × r) = ω·(r × a). Tolerance: round-off.
+    from twin.control.stack import current_and_inflow, inflow_matrix
+    from twin.frames import rotation_matrix
+    from twin.vehicle import load_vehicle
+
+    _, vehicle = load_vehicle(load_scenario("sine").mjcf)
+    rng = np.random.default_rng(5)
+    n = 4
+    eta = np.concatenate([rng.normal(size=(n, 3)), rng.uniform(-0.5, 0.5, (n, 3))], axis=1)
+    nu = rng.normal(scale=0.3, size=(n, 6))
+    v_c = rng.normal(scale=0.1, size=(n, 3))
+    R = rotation_matrix(eta[:, 3], eta[:, 4], eta[:, 5])
+    nu_c, inflow = current_and_inflow(R, v_c, nu, inflow_matrix(vehicle))
+    a, r = vehicle.thruster_directions, vehicle.thruster_positions
+    for k in range(n):
+        c_body = R[k].T @ v_c[k]
+        np.testing.assert_allclose(nu_c[k], np.r_[c_body, 0, 0, 0], atol=1e-15)
+        v_r = nu[k, :3] - c_body
+        expected = [a[i] @ (v_r + np.cross(nu[k, 3:], r[i])) for i in range(len(a))]
+        np.testing.assert_allclose(inflow[k], expected, atol=1e-14)
+    # One current row serves every vehicle.
+    np.testing.assert_allclose(current_and_inflow(R, v_c[:1], nu, inflow_matrix(vehicle))[0][:, :3],
+                               np.einsum("kji,j->ki", R, v_c[0]), atol=1e-15)

@@ -112,9 +112,9 @@ class UniformCurrent(CurrentField):
         return cls.from_speed_direction(rng.uniform(min_speed_mps, max_speed_mps), rng.uniform(-np.pi, np.pi))
 
     def velocity(self, t, position):
-        v = np.array(self.velocity_ned, dtype=float)
-        shape = np.shape(position)
-        return v if len(shape) == 1 else np.broadcast_to(v, shape).copy()
+        v = np.empty(np.shape(position) if np.ndim(position) > 1 else 3)
+        v[...] = self.velocity_ned
+        return v
 
     def describe(self) -> str:
         return f"uniform {np.linalg.norm(self.velocity_ned):.3f} m/s"

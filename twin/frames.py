@@ -196,6 +196,40 @@ def nu_from_mujoco(qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
     return np.concatenate([ned_to_mujoco(v_flu), ned_to_mujoco(qvel[..., 3:6])], axis=-1)
 
 
+@numba.njit(cache=True)
+def fossen_state_from_mujoco(qpos, qvel, eta, nu, R):
+    """η, ν (6,) and R = J1 (3, 3, NED←FRD) of one free joint's qpos
+    [x y z qw qx qy qz] (z-up world) and qvel [v_world ; ω_FLU]: what
+    ``eta_from_mujoco_qpos`` and ``nu_from_mujoco`` give, in one pass.
+    R_mj is MuJoCo's quaternion rotation (mju_quat2Mat, the quaternion as
+    MuJoCo keeps it, unit to round-off), R = FLIP R_mj FLIP, η = [FLIP p ;
+    Euler(R)], ν = [FLIP R_mjᵀ v_world ; FLIP ω]."""
+    w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]
+    q00, q01, q02, q03 = w * w, w * x, w * y, w * z
+    q11, q12, q13 = x * x, x * y, x * z
+    q22, q23, q33 = y * y, y * z, z * z
+    m = np.empty((3, 3))
+    m[0, 0] = q00 + q11 - q22 - q33
+    m[1, 1] = q00 - q11 + q22 - q33
+    m[2, 2] = q00 - q11 - q22 + q33
+    m[0, 1] = 2.0 * (q12 - q03)
+    m[0, 2] = 2.0 * (q13 + q02)
+    m[1, 0] = 2.0 * (q12 + q03)
+    m[1, 2] = 2.0 * (q23 - q01)
+    m[2, 0] = 2.0 * (q13 - q02)
+    m[2, 1] = 2.0 * (q23 + q01)
+    flip = (1.0, -1.0, -1.0)
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = m[i, j] * (flip[i] * flip[j])
+        eta[i] = qpos[i] * flip[i]
+        nu[i] = (qvel[0] * m[0, i] + qvel[1] * m[1, i] + qvel[2] * m[2, i]) * flip[i]
+        nu[3 + i] = qvel[3 + i] * flip[i]
+    eta[3] = math.atan2(R[2, 1], R[2, 2])
+    eta[4] = -math.asin(min(max(R[2, 0], -1.0), 1.0))
+    eta[5] = math.atan2(R[1, 0], R[0, 0])
+
+
 def mujoco_qvel_from_nu(qpos: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """Inverse of ``nu_from_mujoco`` for a given attitude."""
     qpos = np.asarray(qpos, dtype=float)

@@ -27,7 +27,7 @@ import time as wallclock
 import numpy as np
 
 from twin.control.fuzzy import FuzzyController
-from twin.control.stack import ARRIVAL_RADIUS_M, ControlStack, StepInfo, inflow_matrix
+from twin.control.stack import ARRIVAL_RADIUS_M, ControlStack, StepInfo, current_and_inflow, inflow_matrix
 from twin.control.tuned import default_tuned_params, load_tuned_params
 from twin.diagnosis.base import LoopMonitor
 from twin.diagnosis.online import PfcmMonitor
@@ -37,7 +37,6 @@ from twin.engines.base import Engine
 from twin.engines.mujoco import MujocoEngine
 from twin.errors import ParameterError
 from twin.faults import THRUSTER_NAMES
-from twin.hydro import current_in_body
 from twin.metrics import track_length, tracking_statistics
 from twin.result import Event, RunResult
 from twin.thruster import TelemetryNoise, ThrusterBank, ThrusterParams
@@ -63,8 +62,8 @@ SERIES = ("eta", "nu", "current_mps", "tau", "command", "thrust_N", "voltage_V",
 
 class ClosedLoop:
     """n vehicles of one scenario on one engine: ``control()`` computes one
-    control step (returns the step's named values, each with a leading n,
-    and the events it raised), ``advance()`` applies the thrust over the
+    control step (returns the step's named values, each with a leading n
+    and each a fresh array, not changed later, and the events it raised), ``advance()`` applies the thrust over the
     control period. ``current`` overrides the scenario's field (a batch of
     per-vehicle currents for the tuner); ``fuzzy_means`` (n, 14 or 21) gives each
     vehicle its own membership means; ``schedules`` (n FaultSchedules)
@@ -119,8 +118,7 @@ class ClosedLoop:
         while self._onsets and self._onsets[0].time_s <= t + 1e-9:
             events.append(self._onsets.pop(0))
         v_c = self.current.velocity(t, eta[:, :3])
-        nu_c = current_in_body(R, v_c)
-        inflow = (nu - nu_c) @ self._inflow
+        nu_c, inflow = current_and_inflow(R, v_c, nu, self._inflow)
         telemetry = self.bank.telemetry()
         supply = self.bank.last.supply_V
         # What the monitor sees: noisy telemetry of the last interval, the
@@ -131,7 +129,7 @@ class ClosedLoop:
             telemetry.update(expected_speed_rps=h.speed_rps, expected_current_A=h.current_A,
                              expected_voltage_V=h.voltage_V)
         events += self.monitor.update(t, telemetry)
-        if not np.array_equal(self.monitor.k, self.k):
+        if (self.monitor.k != self.k).any():
             rows = np.flatnonzero(np.any(self.monitor.k != self.k, axis=1))
             for v in rows:
                 changed = np.flatnonzero(self.monitor.k[v] != self.k[v])
@@ -156,8 +154,8 @@ class ClosedLoop:
             "eta": eta, "nu": nu, "current_mps": v_c, "tau": info.tau, "command": command,
             "thrust_N": out.thrust_N, "voltage_V": telemetry["voltage_V"], "current_A": telemetry["current_A"],
             "speed_rps": telemetry["speed_rps"], "cross_track_error_m": info.e, "heading_ref_rad": info.heading_ref,
-            "fuzzy_output": info.fuzzy_output, "diagnosis_class": self.monitor.classes,
-            "typicality": self.monitor.typicality, "effectiveness": self.k,
+            "fuzzy_output": info.fuzzy_output, "diagnosis_class": self.monitor.classes.copy(),
+            "typicality": self.monitor.typicality.copy(), "effectiveness": self.k,
         }
         return row, info, events
 
@@ -212,7 +210,7 @@ def run_scenario(scenario, *, engine: str | None = None, recorder=None, time_lim
             row, info, events = loop.control()
             for ev in events:
                 emit(ev)
-            row = {name: np.array(value[0]) for name, value in row.items()}
+            row = {name: value[0] for name, value in row.items()}  # fresh arrays each step: views suffice
             times.append(t)
             for name in SERIES:
                 series[name].append(row[name])

@@ -687,6 +687,14 @@ def _filled(x, shape):
     return out
 
 
+def _rows_of(x, shape):
+    """x itself where it already is a C-ordered float array of ``shape``
+    (read only by the kernels), else ``_filled``."""
+    if isinstance(x, np.ndarray) and x.shape == shape and x.dtype == np.float64 and x.flags.c_contiguous:
+        return x
+    return _filled(x, shape)
+
+
 def pwm_to_command(pwm_us):
     """PWM pulse width (µs) → normalised command u = (PWM − 1500)/400, saturated to [-1, 1]."""
     pwm = np.asarray(pwm_us, dtype=float)
@@ -933,12 +941,11 @@ class ThrusterBank:
             raise ParameterError(f"thruster step dt={dt!r} must be > 0")
         shape = (self.n_vehicles, 6)
         try:
-            u, va = _filled(command, shape), _filled(inflow_mps, shape)
+            u, va = _rows_of(command, shape), _rows_of(inflow_mps, shape)
         except ValueError:
             raise ParameterError(f"command and inflow_mps must broadcast to {shape}") from None
-        omega = np.ascontiguousarray(self.omega, dtype=float)
         rows, v_bus, status = _bank_step(self.params._core, self.battery._core, self._schedule, float(t),
-                                         float(dt), self._eff, omega, u, va)
+                                         float(dt), self._eff, self.omega, u, va)
         if status == 1:
             raise ParameterError("thruster command must be finite")
         if status == 2:

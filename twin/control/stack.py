@@ -27,6 +27,7 @@ from twin.control.autopilot import Autopilot, _autopilot_vehicles, gains_from_ve
 from twin.control.fuzzy import FuzzyController, mamdani
 from twin.control.guidance import LosGuidance, _guide_vehicles, ground_velocity_of
 from twin.errors import ParameterError
+from twin.hydro import body_current
 from twin.thruster import ThrusterParams, _check_inputs, _healthy_command, _raise_for, thrust_limits
 
 SPEED_REFERENCES = ("ground", "water")
@@ -94,6 +95,7 @@ class ControlStack:
             self._limits_V = key
             lo, hi = thrust_limits(self.params, key)
             self._limits = (np.full(6, float(lo)), np.full(6, float(hi)))
+            self._limit_rows = (self._limits[0][None], self._limits[1][None])  # (1, 6), as the allocator takes them
         return self._limits
 
     def capability(self, k_row: np.ndarray, supply_V: float):
@@ -109,7 +111,8 @@ class ControlStack:
         gd, ap = self.guidance, self.autopilot
         plan = self.allocator.plan_for(k, check=False)
         warm = self.allocator.warm_start(plan, self.n)
-        lo, hi = self.limits(float(supply_V.sum() / supply_V.size))
+        self.limits(float(supply_V.sum() / supply_V.size))
+        lo, hi = self._limit_rows
         have_prev = ap.setpoint_prev is not None
         if have_prev and ap._fresh is not None:
             raise ParameterError("the control stack does not reset single autopilots; reset the whole stack")
@@ -123,12 +126,12 @@ class ControlStack:
             ap.gains._table, ap.gains.net_buoyancy, ap.gains.anti_windup, ap.integral,
             ap.setpoint_prev if have_prev else self._no_prev, have_prev,
             plan.B_k, plan.A, plan.A_pinv, plan.E, plan.sqrt_q, plan.rows, plan.free_A, plan.free_E,
-            plan.free_known, plan.row_of(self.n), lo[None], hi[None], self.allocator.max_iter, *warm,
-            self.params._core)
-        e, e_dot, chi, d_chi, tau, command, setpoint, status = out
+            plan.free_known, plan.row_of(self.n), lo, hi, self.allocator.max_iter, *warm,
+            self.params._core, ARRIVAL_RADIUS_M)
+        e, e_dot, chi, d_chi, tau, command, setpoint, done, arrived, status = out
         _raise_for(status, supply_V, "thrust_N")
         ap.setpoint_prev = setpoint
-        return StepInfo(e, e_dot, chi, d_chi, tau, command, gd.done.copy(), gd.done & (np.abs(e) <= ARRIVAL_RADIUS_M))
+        return StepInfo(e, e_dot, chi, d_chi, tau, command, done, arrived)
 
 
 @numba.njit(cache=True)
@@ -137,7 +140,7 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, speed, depth, water,
                f_means, f_widths, e_grid, e_dot_grid, y, out_mfs,
                gains, net_buoyancy, anti_windup, integral, setpoint_prev, have_prev,
                B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, plan_row, lo, hi, max_iter,
-               warm_f, warm_side, warm, P):
+               warm_f, warm_side, warm, P, arrival_radius):
     """The stack of the module docstring for n vehicles, in one compiled call.
 
     Guidance (``_guide_vehicles`` on the kept station; station, e_int (Euler
@@ -148,8 +151,9 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, speed, depth, water,
     autopilots (``_autopilot_vehicles``; integral updated in place) →
     allocation (``_allocate_vehicles``, limits lo, hi (1, m) N) → the healthy
     inverse thruster model at the supply voltage and inflow (``_healthy_command``).
-    Returns e, ė, ψ_d, Δψ (n,), τ, command, setpoint (n, 6) and the command
-    status (0, or ``_check_inputs``' code)."""
+    Returns e, ė, ψ_d, Δψ (n,), τ, command, setpoint (n, 6), done (a copy of
+    the latched flags), arrived (done within ``arrival_radius`` m of the
+    path) (n,) and the command status (0, or ``_check_inputs``' code)."""
     n = eta.shape[0]
     p = np.empty((n, 2))
     v = np.empty((n, 2))
@@ -194,16 +198,31 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, speed, depth, water,
         for i in range(n):
             for j in range(thrust.shape[1]):
                 command[i, j] = _healthy_command(P, thrust[i, j], supply_V[i], inflow[i, j])
-    return e, e_dot, chi, d_chi, tau, command, setpoint, status
+    arrived = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        arrived[i] = done[i] and abs(e[i]) <= arrival_radius
+    return e, e_dot, chi, d_chi, tau, command, setpoint, done.copy(), arrived, status
 
 
-def thruster_inflow(vehicle, nu, nu_c) -> np.ndarray:
-    """Axial inflow (m/s) per thruster, (n, 6): a_i · (v_r + ω × r_i), the
-    thruster's velocity through the water along its thrust axis (positive
-    when it moves the way it pushes), ν_r = ν − ν_c in FRD. Since
-    a·(ω × r) = ω·(r × a), this is ν_r · [a_i ; r_i × a_i]: the geometric
-    column of the allocation matrix."""
-    return (nu - nu_c) @ inflow_matrix(vehicle)
+@numba.njit(cache=True)
+def current_and_inflow(R, v_c, nu, A):
+    """The current in body axes ν_c = [Rᵀ v_c ; 0] (``twin.hydro.body_current``)
+    and each thruster's axial inflow (ν − ν_c) A (m/s, positive when it moves
+    the way it pushes) of n vehicles: R (n, 3, 3) NED←FRD, v_c (n, 3) m/s
+    NED (or (1, 3) for all), nu (n, 6) FRD, A (6, m) from ``inflow_matrix``. Since a·(ω × r) =
+    ω·(r × a), the inflow a_i · (v_r + ω × r_i) is ν_r · [a_i ; r_i × a_i].
+    Returns nu_c (n, 6), inflow (n, m)."""
+    n, m = nu.shape[0], A.shape[1]
+    nu_c = np.empty((n, 6))
+    inflow = np.empty((n, m))
+    for k in range(n):
+        body_current(R[k], v_c[k if v_c.shape[0] > 1 else 0], nu_c[k])
+        for j in range(m):
+            s = 0.0
+            for i in range(6):
+                s += (nu[k, i] - nu_c[k, i]) * A[i, j]
+            inflow[k, j] = s
+    return nu_c, inflow
 
 
 def inflow_matrix(vehicle) -> np.ndarray:

@@ -301,16 +301,28 @@ def _terminal_voltages(command, supply, voltage, inflow, volts):
 
 
 @_njit
+def _max_gap(a, b):
+    """max |a_j − b_j| of two (n,) arrays (NaN if any is NaN)."""
+    gap = 0.0
+    for j in range(a.size):
+        d = abs(a[j] - b[j])
+        if not d <= gap:
+            gap = d
+    return gap
+
+
+@_njit
 def _monitor_step(P, det, min_speed, forget, mean, scale, centres_z, b_over_gamma, m, eta,
-                  sample, window, count, held, acc, chi2, typicality):
+                  sample, window, window_terms, count, held, acc, chi2, typicality):
     """One control step of ``Monitor.update`` for every thruster j, up to the
     class vote.
 
     sample (7, n) the step's values (columns W_*); window (n, 7, W) newest
     first, count (n,) samples seen: an informative sample (``_informative``)
-    is pushed in front. A thruster with a full window is judged: χ² of every
+    is pushed in front, and its load terms (``_load_terms_of``) in front of
+    window_terms (n, 5, W). A thruster with a full window is judged: χ² of every
     tail (``_window_tails``), the tail of largest χ² kept (its length − 1 in
-    tail), the load-term sums over that tail (``_load_terms_of``) — for a
+    tail), the load-term sums over that tail — for a
     held thruster (a confirmed fault) instead acc ← forget·acc + the newest
     sample's terms, forget = 1 − 1/memory — and the features
     (``_features_of``), memberships and typicalities (``_predict_of``) of
@@ -334,29 +346,95 @@ def _monitor_step(P, det, min_speed, forget, mean, scale, centres_z, b_over_gamm
             for k in range(W - 1, 0, -1):
                 window[j, col, k] = window[j, col, k - 1]
             window[j, col, 0] = sample[col, j]
+        w = window[j]
+        _load_terms_of(P, det[DET_CURRENT_SIGMA], det[DET_SPEED_SIGMA], w[W_COMMAND, 0], w[W_VOLTAGE, 0],
+                       w[W_CURRENT, 0], w[W_SPEED, 0], w[W_INFLOW, 0], w[W_SPEED_HAT, 0], terms)
+        for q in range(5):
+            for k in range(W - 1, 0, -1):
+                window_terms[j, q, k] = window_terms[j, q, k - 1]
+            window_terms[j, q, 0] = terms[q]
         count[j] += 1
         if count[j] < W:
             continue
-        w = window[j]
         _window_tails(det, w[W_SPEED], w[W_SPEED_HAT], w[W_CURRENT], w[W_CURRENT_HAT], rho, var, chi2_tails)
         L = _argmax(chi2_tails)
         tail[j] = L
         chi2[j] = chi2_tails[L]
-        for k in range(1 if held[j] else L + 1):
-            _load_terms_of(P, det[DET_CURRENT_SIGMA], det[DET_SPEED_SIGMA], w[W_COMMAND, k], w[W_VOLTAGE, k],
-                           w[W_CURRENT, k], w[W_SPEED, k], w[W_INFLOW, k], w[W_SPEED_HAT, k], terms)
-            for q in range(5):
-                sums[j, q] += terms[q]
         if held[j]:
             for q in range(5):
                 acc[j, q] = forget * acc[j, q] + terms[q]
                 sums[j, q] = acc[j, q]
+        else:
+            for k in range(L + 1):
+                for q in range(5):
+                    sums[j, q] += window_terms[j, q, k]
         _features_of(sums[j], features)
         _predict_of(features, mean, scale, centres_z, b_over_gamma, m, eta, z, d2, u, t)
         best[j] = _argmax(u)
         typicality[j] = _max(t)
         judged[j] = True
     return judged, tail, sums, best
+
+
+#: Class codes of the vote: FAULT_KINDS indices, and these two.
+CODE_UNKNOWN = -1
+CODE_NONE = -2  # no pending class
+CODE_NORMAL = FAULT_KINDS.index("normal")
+
+
+def _kind_of(code: int) -> str:
+    """The class name of a vote code (FAULT_KINDS index or CODE_UNKNOWN)."""
+    return FAULT_KINDS[code] if code >= 0 else UNKNOWN
+
+
+@_njit
+def _vote(judged, chi2, tail, best, typicality, sums, chi2_alarm, min_tail, t_unknown, prototype_code, confirm,
+          recover, cls, pending, streak, tail_kept, held, acc):
+    """The class vote of ``Monitor.update`` for each judged thruster j, after
+    ``_monitor_step``: the window's class (normal below ``chi2_alarm``; no
+    vote on a tail shorter than ``min_tail``; else the prototype of largest
+    membership, ``prototype_code`` its FAULT_KINDS index, or unknown below
+    ``t_unknown``) extends the pending streak or starts one; ``confirm``
+    agreeing windows confirm it (``recover`` to withdraw a confirmed
+    fault). On confirmation: cls ← the class, held ← a fault, a new fault's
+    evidence acc ← the tail's sums. Codes: FAULT_KINDS indices,
+    CODE_UNKNOWN, CODE_NONE. Returns the thrusters confirmed now."""
+    confirmed = np.empty(judged.size, dtype=np.int64)
+    k = 0
+    for j in range(judged.size):
+        if not judged[j]:
+            continue
+        if chi2[j] < chi2_alarm:
+            kind, need = CODE_NORMAL, confirm
+        elif tail[j] + 1 < min_tail:
+            continue  # a change too recent to judge: no vote either way
+        else:
+            kind = CODE_UNKNOWN if typicality[j] < t_unknown else prototype_code[best[j]]
+            need = confirm
+        if kind == cls[j]:
+            pending[j], streak[j] = CODE_NONE, 0
+            continue
+        if kind == CODE_NORMAL and cls[j] >= 0:
+            need = recover  # faults do not heal: withdrawing one needs long evidence
+        if kind == pending[j]:
+            streak[j] += 1
+        else:
+            pending[j], streak[j] = kind, 1
+        tail_kept[j] = tail[j] + 1
+        if streak[j] >= need:
+            # A thruster in a confirmed fault is judged on the evidence
+            # gathered since that fault's change point (forgetting over
+            # ``memory`` samples), not on one window: the class of a fault at
+            # the sensor noise (blade damage against idling at a few mA)
+            # settles as samples come in.
+            if not held[j]:  # a new fault: its evidence starts at its change point
+                acc[j, :] = sums[j]
+            cls[j] = kind
+            held[j] = kind >= 0 and kind != CODE_NORMAL
+            pending[j], streak[j] = CODE_NONE, 0
+            confirmed[k] = j
+            k += 1
+    return confirmed[:k]
 
 
 def load_terms(params: ThrusterParams, command, voltage_V, current_A, speed_rps, inflow_mps=0.0,
@@ -705,7 +783,9 @@ def _vector(x, shape, name):
     if x.shape == shape:
         return x
     if x.ndim == 0:
-        return np.full(shape, x)
+        out = np.empty(shape)
+        out[...] = x
+        return out
     try:
         return np.broadcast_to(x, shape)
     except ValueError:
@@ -783,6 +863,10 @@ class Monitor:
         self._sev_grid = {k: np.array([severity_vector(k, g) for g in self.grid]) for k in FAULT_KINDS}
         self._det = _detection(noise)
         self._clf = classifier.kernel_arrays()
+        unknown = [name for name in classifier.names if name not in FAULT_KINDS]
+        if unknown:
+            raise ParameterError(f"classifier prototypes {', '.join(unknown)} are not fault kinds ({', '.join(FAULT_KINDS)})")
+        self._prototype_code = np.array([FAULT_KINDS.index(name) for name in classifier.names], dtype=np.int64)
         self.names = THRUSTER_NAMES[: self.n] if self.n <= len(THRUSTER_NAMES) else tuple(
             f"T{i + 1}" for i in range(self.n)
         )
@@ -791,12 +875,13 @@ class Monitor:
     def reset(self) -> None:
         """All thrusters normal, effectiveness 1, empty windows."""
         self._window = np.zeros((self.n, 7, self.window))  # newest first, columns W_*
+        self._window_terms = np.zeros((self.n, 5, self.window))  # their load terms (``_load_terms_of``)
         self._count = np.zeros(self.n, dtype=np.int64)
-        self._class = ["normal"] * self.n
+        self._class = np.full(self.n, CODE_NORMAL, dtype=np.int64)  # confirmed class codes (``_vote``)
         self._held = np.zeros(self.n, dtype=bool)  # in a confirmed fault: judged on its accumulated evidence
-        self._pending = [None] * self.n
-        self._streak = [0] * self.n
-        self._tail = np.zeros(self.n, dtype=int)
+        self._pending = np.full(self.n, CODE_NONE, dtype=np.int64)
+        self._streak = np.zeros(self.n, dtype=np.int64)
+        self._tail = np.zeros(self.n, dtype=np.int64)
         self._severity = np.zeros(self.n)
         self._typicality = np.ones(self.n)
         self._k = np.ones(self.n)
@@ -806,7 +891,7 @@ class Monitor:
     # -- queries -------------------------------------------------------------
     def current_classes(self) -> tuple[str, ...]:
         """Confirmed class per thruster (FAULT_KINDS name or "unknown")."""
-        return tuple(self._class)
+        return tuple(_kind_of(c) for c in self._class)
 
     def effectiveness(self) -> np.ndarray:
         """(n,) k_i ∈ [0, 1]: 1 normal; 0 stuck, motor fault, idling; the
@@ -863,41 +948,14 @@ class Monitor:
         sample = np.array((speed_rps, n_hat, current_A, i_hat, command, volts, inflow))  # columns W_*
         judged, tail, tail_sums, best = _monitor_step(
             self.params._core, self._det, self.min_speed_rps, 1.0 - 1.0 / self.memory, *self._clf, sample,
-            self._window, self._count, self._held, self._acc, self._chi2, self._typicality)
+            self._window, self._window_terms, self._count, self._held, self._acc, self._chi2, self._typicality)
         events = []
-        for i in np.flatnonzero(judged):
-            if self._chi2[i] < self.chi2_alarm:
-                kind, need = "normal", self.confirm
-            elif tail[i] + 1 < self.min_tail:
-                continue  # a change too recent to judge: no vote either way
-            else:
-                t_max = self._typicality[i]
-                kind = UNKNOWN if t_max < self.classifier.t_unknown else self.classifier.names[best[i]]
-                need = self.confirm
-            if kind == self._class[i]:
-                self._pending[i], self._streak[i] = None, 0
-                continue
-            if kind == "normal" and self._class[i] in FAULT_KINDS:
-                need = self.recover  # faults do not heal: withdrawing one needs long evidence
-            if kind == self._pending[i]:
-                self._streak[i] += 1
-            else:
-                self._pending[i], self._streak[i] = kind, 1
-            self._tail[i] = tail[i] + 1
-            if self._streak[i] >= need:
-                # A thruster in a confirmed fault is judged on the evidence
-                # gathered since that fault's change point (forgetting over
-                # ``memory`` samples), not on one window: the class of a fault
-                # at the sensor noise (blade damage against idling at a few mA)
-                # settles as samples come in.
-                if not self._held[i]:  # a new fault: its evidence starts at its change point
-                    self._acc[i] = tail_sums[i]
-                self._class[i] = kind
-                self._held[i] = kind in FAULT_KINDS and kind != "normal"
-                self._pending[i], self._streak[i] = None, 0
-                self._confirm(i)
-                events.append(DiagnosisEvent(float(t), self.names[i], kind, float(self._severity[i]),
-                                             float(self._typicality[i]), float(self._k[i])))
+        for i in _vote(judged, self._chi2, tail, best, self._typicality, tail_sums, self.chi2_alarm, self.min_tail,
+                       self.classifier.t_unknown, self._prototype_code, self.confirm, self.recover, self._class,
+                       self._pending, self._streak, self._tail, self._held, self._acc):
+            self._confirm(i)
+            events.append(DiagnosisEvent(float(t), self.names[i], _kind_of(self._class[i]), float(self._severity[i]),
+                                         float(self._typicality[i]), float(self._k[i])))
         return events
 
     def _rescale(self, command, volts, expected_V, inflow, n_hat, i_hat):
@@ -905,7 +963,7 @@ class Monitor:
         steady-state ratio at measured/expected voltage (first order; a
         factor clipped to [0.8, 1.25], 1 where the steady state is ~0).
         Skipped while every gap is within sensor noise (5 σ_V)."""
-        if np.all(np.abs(volts - expected_V) <= 5.0 * self.noise.voltage_V):
+        if _max_gap(volts, expected_V) <= 5.0 * self.noise.voltage_V:
             return n_hat, i_hat
         st = steady_state(self.params, np.stack([command, command]), np.stack([volts, np.maximum(expected_V, 1e-3)]),
                           np.stack([inflow, inflow]))
@@ -919,7 +977,7 @@ class Monitor:
         class: a noise-weighted search over the severity grid on the model
         at the operating points of the samples the last window was judged
         on (its tail after the change point)."""
-        kind = self._class[i]
+        kind = _kind_of(self._class[i])
         if kind == "normal":
             self._severity[i], self._k[i] = 0.0, 1.0
             return

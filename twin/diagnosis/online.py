@@ -57,7 +57,8 @@ class PfcmMonitor:
 
     def update(self, t: float, telemetry) -> list[Event]:
         tel = telemetry
-        supply = float(np.ravel(tel["supply_V"])[0])
+        supply = tel["supply_V"]
+        supply = float(supply[0] if isinstance(supply, np.ndarray) and supply.ndim == 1 else np.ravel(supply)[0])
         expected = {}
         for key in ("expected_speed_rps", "expected_current_A", "expected_voltage_V", "inflow_mps"):
             if key in tel:

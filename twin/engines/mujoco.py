@@ -36,7 +36,7 @@ from numba import types
 
 from twin.current import CurrentField, UniformCurrent, current_at
 from twin.errors import DivergenceError, ModelError
-from twin.frames import FLIP, euler_from_rotation, eta_from_mujoco_qpos, mujoco_qpos_from_eta, mujoco_qvel_from_nu, nu_from_mujoco
+from twin.frames import FLIP, eta_from_mujoco_qpos, fossen_state_from_mujoco, mujoco_qpos_from_eta, mujoco_qvel_from_nu, nu_from_mujoco
 from twin.hydro import fluid_force, restoring
 from twin.vehicle import Vehicle
 
@@ -57,8 +57,6 @@ mj_step1 = types.ExternalFunction("mj_step1", _MJ_STEP_SIG)
 mj_fwdActuation = types.ExternalFunction("mj_fwdActuation", _MJ_STEP_SIG)
 mj_step2 = types.ExternalFunction("mj_step2", _MJ_STEP_SIG)
 
-_FLIP_DIAG = np.array([1.0, -1.0, -1.0])
-_FLIP_OUTER = np.outer(_FLIP_DIAG, _FLIP_DIAG)
 _INSTABILITY_WARNINGS = np.array([
     mujoco.mjtWarning.mjWARN_BADQACC,
     mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -192,7 +190,6 @@ class MujocoEngine:
 
         self._fp = (np.ascontiguousarray(flip6 @ v.M_RB @ flip6), M_A, np.ascontiguousarray(M_A @ M_inv),
                     vec(v.D_L, 6), vec(v.D_Q, 6), float(v.B), vec(FLIP @ v.r_g, 3), vec(FLIP @ v.r_b, 3))
-        self._mat9 = np.zeros(9)
         qadr = model.jnt_qposadr[model.body_jntadr[self._bid]]
         dadr = int(model.jnt_dofadr[model.body_jntadr[self._bid]])
         self._dof = dadr
@@ -202,6 +199,7 @@ class MujocoEngine:
         self._views = (d.qpos, d.qvel, d.qfrc_passive, d.qfrc_actuator, d.qfrc_bias, d.qfrc_applied, d.xmat, d.xpos,
                        d.warning.number, _INSTABILITY_WARNINGS)
         self._scratch = np.zeros(SUBSTEP_SCRATCH)
+        self._qpos, self._qvel = d.qpos[self._qs], d.qvel[self._ds]  # views
         self._m_address, self._d_address = model._address, d._address
         self.reset()
 
@@ -229,23 +227,13 @@ class MujocoEngine:
         return nu_from_mujoco(self.data.qpos[self._qs], self.data.qvel[self._ds])[None]
 
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(η, ν, R) in Fossen's frames in one pass, (1, 6), (1, 6) and
-        (1, 3, 3), R = J1 (NED←FRD) — what ``eta`` and ``nu`` give. From qpos
-        (``xmat`` lags it by a step: it is computed before ``mj_step2``
-        integrates)."""
-        d = self.data
-        q = d.qpos[self._qs]
-        mujoco.mju_quat2Mat(self._mat9, q[3:7])
-        R_mj = self._mat9.reshape(3, 3)
-        R = R_mj * _FLIP_OUTER  # FLIP · R_mj · FLIP
-        eta = np.empty(6)
-        eta[:3] = q[:3] * _FLIP_DIAG
-        eta[3:] = euler_from_rotation(R)
-        qv = d.qvel[self._ds]
-        nu = np.empty(6)
-        nu[:3] = (qv[:3] @ R_mj) * _FLIP_DIAG
-        nu[3:] = qv[3:] * _FLIP_DIAG
-        return eta[None], nu[None], R[None]
+        """(η, ν, R) in Fossen's frames in one compiled pass
+        (``fossen_state_from_mujoco``), (1, 6), (1, 6) and (1, 3, 3), R = J1
+        (NED←FRD) — what ``eta`` and ``nu`` give. From qpos (``xmat`` lags
+        it by a step: it is computed before ``mj_step2`` integrates)."""
+        eta, nu, R = np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 3, 3))
+        fossen_state_from_mujoco(self._qpos, self._qvel, eta[0], nu[0], R[0])
+        return eta, nu, R
 
     def set_thrust(self, thrust_N) -> None:
         """Thruster forces (6,) or (1, 6), N."""
