@@ -52,11 +52,8 @@
       <default class="endcap">
         <geom type="cylinder" material="plastic" rgba="0.12 0.12 0.13 1"/>
       </default>
-      <default class="board">
-        <geom type="box" material="plastic" rgba="0.1 0.45 0.22 1"/>
-      </default>
       <!-- One thruster, in a frame on its site whose x, y, z are the site's y, z, x (z = thrust axis):
-           blades pitched 0.6 rad; struts between the blades, aft. -->
+           three blades pitched 0.6 rad. Every geom costs ~5 ns of mj_step (its pose), so few of them. -->
       <default class="duct">
         <geom type="mesh" mesh="duct" material="plastic" rgba="0.28 0.29 0.32 1"/>
       </default>
@@ -68,9 +65,6 @@
       </default>
       <default class="blade">
         <geom type="box" size="0.011 0.008 0.0012" pos="0.028 0 0.004" euler="0.6 0 0" material="plastic" rgba="0.55 0.62 0.7 1"/>
-      </default>
-      <default class="strut">
-        <geom type="box" size="0.012 0.0012 0.005" pos="0.01425 0.0246817 -0.014" euler="0 0 1.0471976" material="plastic" rgba="0.2 0.2 0.22 1"/>
       </default>
     </default>
     <!-- Collision geoms: group 3 (hidden by default), massless too. Nothing in scene.xml can touch them. -->
@@ -117,7 +111,6 @@
 
       <!-- Electronics tube (acrylic, along x) with its flanges, front dome and rear end cap. -->
       <geom name="electronics" class="acrylic" pos="0 0 0" zaxis="1 0 0" size="0.05 0.15"/>
-      <geom name="electronics_board" class="board" pos="0 0 0" size="0.12 0.032 0.004"/>
       <geom name="flange_front" class="aluminium" pos="0.146 0 0" zaxis="1 0 0" size="0.056 0.008"/>
       <geom name="flange_rear" class="aluminium" pos="-0.146 0 0" zaxis="1 0 0" size="0.056 0.008"/>
       <geom name="dome" class="acrylic" type="ellipsoid" pos="0.154 0 0" size="0.04 0.048 0.048"/>
@@ -135,14 +128,13 @@
       <site name="F5" class="thruster" pos="-0.137 0.096 -0.02" xyaxes="-0.70710678 -0.70710678 0 0.70710678 -0.70710678 0"/>
       <site name="F6" class="thruster" pos="-0.137 -0.096 -0.02" xyaxes="-0.70710678 0.70710678 0 -0.70710678 -0.70710678 0"/>
       <!-- Thruster visuals: each frame repeats its site's pos, with z along the site's x (the thrust axis):
-           duct, motor hub with its nose on the +thrust side, three blades and three struts. -->
+           duct, motor hub with its nose on the +thrust side, three blades. -->
       <frame name="F1_visual" pos="0 0.111 0.085" xyaxes="0 1 0 1 0 0">
         <geom name="F1_duct" class="duct"/>
         <geom name="F1_hub" class="hub"/>
         <geom name="F1_nose" class="nose"/>
         <replicate count="3" euler="0 0 2.0943951">
           <geom name="F1_blade" class="blade"/>
-          <geom name="F1_strut" class="strut"/>
         </replicate>
       </frame>
       <frame name="F2_visual" pos="0 -0.111 0.085" xyaxes="0 1 0 1 0 0">
@@ -151,7 +143,6 @@
         <geom name="F2_nose" class="nose"/>
         <replicate count="3" euler="0 0 2.0943951">
           <geom name="F2_blade" class="blade"/>
-          <geom name="F2_strut" class="strut"/>
         </replicate>
       </frame>
       <frame name="F3_visual" pos="0.137 0.096 -0.02" xyaxes="0.70710678 0.70710678 0 0 0 1">
@@ -160,7 +151,6 @@
         <geom name="F3_nose" class="nose"/>
         <replicate count="3" euler="0 0 2.0943951">
           <geom name="F3_blade" class="blade"/>
-          <geom name="F3_strut" class="strut"/>
         </replicate>
       </frame>
       <frame name="F4_visual" pos="0.137 -0.096 -0.02" xyaxes="-0.70710678 0.70710678 0 0 0 1">
@@ -169,7 +159,6 @@
         <geom name="F4_nose" class="nose"/>
         <replicate count="3" euler="0 0 2.0943951">
           <geom name="F4_blade" class="blade"/>
-          <geom name="F4_strut" class="strut"/>
         </replicate>
       </frame>
       <frame name="F5_visual" pos="-0.137 0.096 -0.02" xyaxes="0.70710678 -0.70710678 0 0 0 1">
@@ -178,7 +167,6 @@
         <geom name="F5_nose" class="nose"/>
         <replicate count="3" euler="0 0 2.0943951">
           <geom name="F5_blade" class="blade"/>
-          <geom name="F5_strut" class="strut"/>
         </replicate>
       </frame>
       <frame name="F6_visual" pos="-0.137 -0.096 -0.02" xyaxes="-0.70710678 -0.70710678 0 0 0 1">
@@ -187,7 +175,6 @@
         <geom name="F6_nose" class="nose"/>
         <replicate count="3" euler="0 0 2.0943951">
           <geom name="F6_blade" class="blade"/>
-          <geom name="F6_strut" class="strut"/>
         </replicate>
       </frame>
     </body>

@@ -90,7 +90,7 @@ def test_six_thruster_visuals_sit_on_the_sites_along_the_thrust_axes(compiled):
         # Every part of the thruster lies inside its duct's cylinder (radius 0.045 m,
         # half-length 0.037 m with the nose), so none strays onto another thruster.
         parts = [g for g in range(model.ngeom) if geom_name(model, g).startswith(f"{name}_")]
-        assert len(parts) == 9, name  # duct, hub, nose, 3 blades, 3 struts
+        assert len(parts) == 6, name  # duct, hub, nose, 3 blades
         for g in parts:
             rel = data.geom_xpos[g] - centre
             assert abs(rel @ axis) <= 0.037 and np.linalg.norm(np.cross(rel, axis)) <= 0.045, geom_name(model, g)
@@ -110,7 +110,7 @@ def test_visuals_are_where_the_allocation_matrix_puts_the_thrusters(compiled):
 def test_visual_geoms_never_touch(compiled):
     model, _, vehicle = compiled
     visual = vehicle_geoms(model, vehicle, VISUAL_GROUP)
-    assert len(visual) >= 6 * 9 + 10
+    assert len(visual) >= 6 * 6 + 10
     for g in visual:
         assert (model.geom_contype[g], model.geom_conaffinity[g]) == (0, 0), geom_name(model, g)
     # Whatever can collide is a collision geom, hidden in group 3.
@@ -140,7 +140,7 @@ def test_no_geom_adds_mass():
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE
     body = spec.body("auv")
     n_geoms = len(body.geoms)
-    assert n_geoms > 60
+    assert n_geoms > 50
     body.add_geom(name="probe", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0], mass=1.0, pos=[0.0, 0.0, 0.0])
     model = spec.compile()
     bid = model.body("auv").id
