@@ -1,7 +1,8 @@
 """The compiled analytic model against the Fossen equations written out in numpy.
 
-``fossen_derivatives`` (kernel ``fossen_rhs``) and ``AnalyticEngine`` (kernel
-``rk4``) are compared with ``numpy_rhs`` below, an independent composition of
+``fossen_derivatives`` (kernels ``kinematics_into``, ``kinetics``) and
+``AnalyticEngine`` (kernel ``rk4``, quaternion state) are compared with
+``numpy_rhs`` below, an independent composition of
 Fossen 2021 Eqs. 2.18, 2.41, 3.46, 4.6 and §6.4, 10.3 on matrices; and every
 current field's compiled form with its ``velocity``.
 """
@@ -13,7 +14,7 @@ import pytest
 
 from twin.current import BatchUniformCurrent, DepthProfileCurrent, GaussMarkovCurrent, UniformCurrent, current_at
 from twin.engines.analytic import AnalyticEngine, fossen_derivatives
-from twin.frames import kinematics, rotation_matrix
+from twin.frames import kinematics, quaternion_from_euler, rotation_matrix
 from twin.hydro import coriolis_matrix, skew
 from twin.vehicle import load_vehicle
 
@@ -117,7 +118,7 @@ def test_per_vehicle_current_reaches_each_vehicle(vehicle):
 
 
 def numpy_rk4(vehicle, current, eta, nu, tau, dt, steps):
-    """Classical RK4 written plainly on ``numpy_rhs``."""
+    """Classical RK4 written plainly on ``numpy_rhs`` (Euler angles)."""
     t = 0.0
     for _ in range(steps):
         k1e, k1n = numpy_rhs(t, eta, nu, tau, vehicle, current)
@@ -128,6 +129,47 @@ def numpy_rk4(vehicle, current, eta, nu, tau, dt, steps):
         nu = nu + dt / 6 * (k1n + 2 * k2n + 2 * k3n + k4n)
         t += dt
     return eta, nu
+
+
+def quaternion_rotation(q):
+    """R(q) = I + 2η S(ε) + 2 S(ε)² of unit q = [η ε] (Fossen 2021 Eq. 2.72), (n, 4) → (n, 3, 3)."""
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    S = skew(q[:, 1:])
+    return np.eye(3) + 2 * q[:, :1, None] * S + 2 * S @ S
+
+
+def numpy_quaternion_rk4(vehicle, current, eta, nu, tau, dt, steps):
+    """Classical RK4 on [p ; q ; ν] written plainly: ṗ = R(q) v, q̇ = ½ T(q) ω
+    (Fossen 2021 Eq. 2.78, T(q) = ½ [−εᵀ ; η I + S(ε)]), ν̇ of ``numpy_rhs`` at
+    the Euler angles of R(q/|q|); q renormalised after each step. Returns η, ν."""
+    def rhs(t, x):
+        q = x[:, 3:7] / np.linalg.norm(x[:, 3:7], axis=1, keepdims=True)
+        R = quaternion_rotation(q)
+        angles = np.stack([np.arctan2(R[:, 2, 1], R[:, 2, 2]), -np.arcsin(R[:, 2, 0]),
+                           np.arctan2(R[:, 1, 0], R[:, 0, 0])], axis=1)
+        _, nu_dot = numpy_rhs(t, np.concatenate([x[:, :3], angles], axis=1), x[:, 7:], tau, vehicle, current)
+        q = x[:, 3:7]  # T(q) of the stage's own q; R(q) above of the normalised one
+        T = np.concatenate([-q[:, None, 1:], q[:, :1, None] * np.eye(3) + skew(q[:, 1:])], axis=1) / 2
+        return np.concatenate([np.einsum("nij,nj->ni", R, x[:, 7:10]), np.einsum("nij,nj->ni", T, x[:, 10:]),
+                               nu_dot], axis=1)
+
+    q0 = quaternion_from_euler(eta[:, 3], eta[:, 4], eta[:, 5])
+    x, t = np.concatenate([eta[:, :3], q0, nu], axis=1), 0.0
+    for _ in range(steps):
+        k1 = rhs(t, x)
+        k2 = rhs(t + dt / 2, x + dt / 2 * k1)
+        k3 = rhs(t + dt / 2, x + dt / 2 * k2)
+        k4 = rhs(t + dt, x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        x[:, 3:7] /= np.linalg.norm(x[:, 3:7], axis=1, keepdims=True)
+        t += dt
+    R = quaternion_rotation(x[:, 3:7])
+    angles = np.stack([np.arctan2(R[:, 2, 1], R[:, 2, 2]), -np.arcsin(R[:, 2, 0]), np.arctan2(R[:, 1, 0], R[:, 0, 0])], 1)
+    return np.concatenate([x[:, :3], angles], axis=1), x[:, 7:]
+
+
+def wrapped(a):
+    return np.angle(np.exp(1j * a))
 
 
 @pytest.mark.parametrize("name", ["depth profile", "gauss-markov"])
@@ -141,12 +183,29 @@ def test_engine_trajectory_equals_plain_rk4(vehicle, name):
     engine.reset(eta=eta0, nu=nu0)
     engine.set_thrust(thrust)
     engine.step(300)
-    eta_ref, nu_ref = numpy_rk4(vehicle, current, eta0, nu0, thrust @ vehicle.allocation_matrix.T, 0.01, 300)
+    tau = thrust @ vehicle.allocation_matrix.T
+    eta_ref, nu_ref = numpy_quaternion_rk4(vehicle, current, eta0, nu0, tau, 0.01, 300)
     assert engine.time == pytest.approx(3.0)
     assert np.abs(engine.eta - eta0).max() > 0.1  # the vehicles did move
-    # 300 steps of round-off on a damped system: stays at the 1e-13 level.
-    np.testing.assert_allclose(engine.eta, eta_ref, rtol=0, atol=1e-11)
+    # The same RK4 on the same state: 300 steps of round-off on a damped
+    # system stay at the 1e-13 level (angles compared modulo 2π).
+    eta = engine.eta
+    np.testing.assert_allclose(eta[:, :3], eta_ref[:, :3], rtol=0, atol=1e-11)
+    np.testing.assert_allclose(wrapped(eta[:, 3:] - eta_ref[:, 3:]), 0.0, atol=1e-11)
     np.testing.assert_allclose(engine.nu, nu_ref, rtol=0, atol=1e-11)
+    # RK4 in Euler angles is another discretisation of the same ODE: the two
+    # differ by RK4's truncation error, O(dt⁴) — halving the step cuts the
+    # gap about 16 times (≥ 10 accepted: the constants differ a little).
+    gaps = []
+    for dt, steps in ((0.01, 300), (0.005, 600)):
+        engine = AnalyticEngine(vehicle, current, n_vehicles=n, dt=dt)
+        engine.reset(eta=eta0, nu=nu0)
+        engine.set_thrust(thrust)
+        engine.step(steps)
+        eta_e, nu_e = numpy_rk4(vehicle, current, eta0, nu0, tau, dt, steps)
+        gaps.append(max(np.abs(wrapped(engine.eta - eta_e)).max(), np.abs(engine.nu - nu_e).max()))
+    assert 1e-12 < gaps[0] < 1e-4
+    assert gaps[0] / gaps[1] > 10
 
 
 @pytest.mark.parametrize("field", [

@@ -70,6 +70,63 @@ def kinematics_into(eta, nu, R, T, eta_dot):
         eta_dot[3 + i] = T[i, 0] * nu[3] + T[i, 1] * nu[4] + T[i, 2] * nu[5]
 
 
+@numba.njit(cache=True, inline="always")
+def rotation_from_quaternion_into(q, R):
+    """R(q), the NED←FRD rotation of the unit quaternion q = [η ε1 ε2 ε3]
+    (Fossen 2021 Eq. 2.72), written into R (3, 3); q is normalised here
+    (an integrated quaternion leaves the unit sphere by round-off)."""
+    s = 1.0 / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    w, x, y, z = q[0] * s, q[1] * s, q[2] * s, q[3] * s
+    R[0, 0] = 1.0 - 2.0 * (y * y + z * z)
+    R[0, 1] = 2.0 * (x * y - w * z)
+    R[0, 2] = 2.0 * (x * z + w * y)
+    R[1, 0] = 2.0 * (x * y + w * z)
+    R[1, 1] = 1.0 - 2.0 * (x * x + z * z)
+    R[1, 2] = 2.0 * (y * z - w * x)
+    R[2, 0] = 2.0 * (x * z - w * y)
+    R[2, 1] = 2.0 * (y * z + w * x)
+    R[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@numba.njit(cache=True, inline="always")
+def quaternion_kinematics_into(x, nu, R, x_dot):
+    """The kinematics in unit quaternions (Fossen 2021 Eqs. 2.72–2.78) of one
+    vehicle, x = [p (NED, m) ; q = [η ε1 ε2 ε3]] (≥ 7,), ν (≥ 6,) FRD:
+    R ← R(q), x_dot[:3] = ṗ = R v, x_dot[3:7] = q̇ = ½ T(q) ω with
+    T(q) = [[−ε1 −ε2 −ε3], [η −ε3 ε2], [ε3 η −ε1], [−ε2 ε1 η]]. No
+    singularity, no trigonometry."""
+    rotation_from_quaternion_into(x[3:7], R)
+    for i in range(3):
+        x_dot[i] = R[i, 0] * nu[0] + R[i, 1] * nu[1] + R[i, 2] * nu[2]
+    w, e1, e2, e3 = x[3], x[4], x[5], x[6]
+    p, q, r = nu[3], nu[4], nu[5]
+    x_dot[3] = 0.5 * (-e1 * p - e2 * q - e3 * r)
+    x_dot[4] = 0.5 * (w * p - e3 * q + e2 * r)
+    x_dot[5] = 0.5 * (e3 * p + w * q - e1 * r)
+    x_dot[6] = 0.5 * (-e2 * p + e1 * q + w * r)
+
+
+@numba.njit(cache=True, inline="always")
+def euler_from_rotation_into(R, angles):
+    """[φ θ ψ] of J1 = R (3, 3) into angles (3,), ψ ∈ (−π, π] (the inverse of
+    ``rotation_into`` for |θ| < 90°)."""
+    angles[0] = math.atan2(R[2, 1], R[2, 2])
+    angles[1] = -math.asin(min(max(R[2, 0], -1.0), 1.0))
+    angles[2] = math.atan2(R[1, 0], R[0, 0])
+
+
+@numba.njit(cache=True)
+def _quaternion_rotations(q, R):
+    for k in range(q.shape[0]):
+        rotation_from_quaternion_into(q[k], R[k])
+
+
+@numba.njit(cache=True)
+def _euler_angles(R, out):
+    for k in range(R.shape[0]):
+        euler_from_rotation_into(R[k], out[k])
+
+
 @numba.njit(cache=True)
 def _rotations(phi, theta, psi, R):
     for k in range(phi.size):
@@ -117,12 +174,12 @@ def kinematics(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
 
 
 def euler_from_rotation(R: np.ndarray) -> np.ndarray:
-    """Inverse of ``rotation_matrix``: (..., 3, 3) → (..., 3) [φ θ ψ], ψ ∈ (−π, π]."""
+    """Inverse of ``rotation_matrix`` (``euler_from_rotation_into``): (..., 3, 3) → (..., 3) [φ θ ψ], ψ ∈ (−π, π]."""
     R = np.asarray(R, dtype=float)
-    phi = np.arctan2(R[..., 2, 1], R[..., 2, 2])
-    theta = -np.arcsin(np.clip(R[..., 2, 0], -1.0, 1.0))
-    psi = np.arctan2(R[..., 1, 0], R[..., 0, 0])
-    return np.stack([phi, theta, psi], axis=-1)
+    lead = R.shape[:-2]
+    out = np.empty((int(np.prod(lead, dtype=int)), 3))
+    _euler_angles(np.ascontiguousarray(R).reshape(-1, 3, 3), out)
+    return out.reshape(lead + (3,))
 
 
 def quaternion_from_euler(phi, theta, psi) -> np.ndarray:
@@ -144,21 +201,13 @@ def quaternion_from_euler(phi, theta, psi) -> np.ndarray:
 
 
 def rotation_from_quaternion(q: np.ndarray) -> np.ndarray:
-    """[w x y z] (..., 4), normalised here → rotation matrix (..., 3, 3)."""
+    """[w x y z] (..., 4), normalised here → rotation matrix (..., 3, 3)
+    (``rotation_from_quaternion_into``)."""
     q = np.asarray(q, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    R = np.empty(q.shape[:-1] + (3, 3))
-    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    R[..., 0, 1] = 2 * (x * y - w * z)
-    R[..., 0, 2] = 2 * (x * z + w * y)
-    R[..., 1, 0] = 2 * (x * y + w * z)
-    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    R[..., 1, 2] = 2 * (y * z - w * x)
-    R[..., 2, 0] = 2 * (x * z - w * y)
-    R[..., 2, 1] = 2 * (y * z + w * x)
-    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
+    lead = q.shape[:-1]
+    R = np.empty((int(np.prod(lead, dtype=int)), 3, 3))
+    _quaternion_rotations(np.ascontiguousarray(q).reshape(-1, 4), R)
+    return R.reshape(lead + (3, 3))
 
 
 def quaternion_from_rotation(R: np.ndarray) -> np.ndarray:
@@ -225,9 +274,7 @@ def fossen_state_from_mujoco(qpos, qvel, eta, nu, R):
         eta[i] = qpos[i] * flip[i]
         nu[i] = (qvel[0] * m[0, i] + qvel[1] * m[1, i] + qvel[2] * m[2, i]) * flip[i]
         nu[3 + i] = qvel[3 + i] * flip[i]
-    eta[3] = math.atan2(R[2, 1], R[2, 2])
-    eta[4] = -math.asin(min(max(R[2, 0], -1.0), 1.0))
-    eta[5] = math.atan2(R[1, 0], R[0, 0])
+    euler_from_rotation_into(R, eta[3:6])
 
 
 def mujoco_qvel_from_nu(qpos: np.ndarray, nu: np.ndarray) -> np.ndarray:

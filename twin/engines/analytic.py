@@ -3,13 +3,21 @@
 M ν̇ + C_RB(ν)ν + C_A(ν_r)ν_r + D(ν_r)ν_r + g(η) = τ,  η̇ = J(η) ν
 (seed Eqs. 1–5 with its typos corrected, see the README's departures from
 the seed; Fossen 2021 Eqs. 8.1 ff.), with the kernels of ``twin.hydro``, the
-same the MuJoCo twin calls. The state is η (Euler angles; an AUV stays far
-from θ = ±90°) and ν, shape (n, 6) each.
+same the MuJoCo twin calls.
 
-``fossen_rhs`` is the right-hand side of one vehicle; ``rk4`` advances a
-batch, vehicle by vehicle (they are independent), with the current of
-``twin.current.current_at`` at each stage's time and position.
-``reference_solution`` integrates the same right-hand side with scipy's
+The integrator's state is x = [p ; q ; ν] (13,) per vehicle: the NED
+position, the unit quaternion of the attitude and ν — the kinematics in
+quaternions (``twin.frames.quaternion_kinematics_into``, Fossen 2021 Eqs.
+2.72–2.78), as MuJoCo integrates its free joint: no singularity and no
+trigonometry in the right-hand side; q is renormalised after each step.
+η = [p ; Euler angles of R(q)] is what the engine reports.
+
+``kinetics`` is ν̇ of Eq. 5 (one vehicle); ``fossen_rhs`` the whole
+right-hand side; ``rk4`` advances a batch, vehicle by vehicle (they are
+independent), with the current of ``twin.current.current_at`` at each
+stage's time and position. ``fossen_derivatives`` gives (η̇, ν̇) in Euler
+angles (seed Eqs. 1–2, ``twin.frames.kinematics_into``) for tests and
+analysis. ``reference_solution`` integrates ``fossen_rhs`` with scipy's
 ``solve_ivp`` (DOP853, tight tolerances) for the cross-check.
 """
 
@@ -21,7 +29,8 @@ import numpy as np
 
 from twin.current import CurrentField, UniformCurrent, current_at
 from twin.errors import DivergenceError
-from twin.frames import kinematics_into, rotation_matrix
+from twin.frames import (euler_from_rotation_into, kinematics_into, quaternion_from_euler,
+                         quaternion_kinematics_into, rotation_from_quaternion_into)
 from twin.hydro import body_current, coriolis, fluid_force, restoring
 from twin.vehicle import Vehicle
 
@@ -39,49 +48,61 @@ def hydro_parameters(vehicle: Vehicle, M_inv: np.ndarray | None = None) -> tuple
 
 
 @numba.njit(cache=True, inline="always")
-def fossen_rhs(t, x, tau, vehicle, hp, kind, cparams, table, xdot, work):
-    """xdot (12,) = [η̇ ; ν̇] of one vehicle at time t (s), x = [η ; ν] (12,),
-    τ (6,) the FRD thruster wrench (N, N·m), ``vehicle`` its index in the
-    batch (for per-vehicle currents), ``hp`` = ``hydro_parameters``, the
-    current's compiled form (kind, cparams, table); ``work`` (RHS_SCRATCH,) scratch:
+def kinetics(t, position, R, nu, tau, vehicle, hp, kind, cparams, table, nu_dot, work):
+    """nu_dot (6,) = ν̇ of Fossen's Eq. 5 for one vehicle at time t (s), NED
+    position (3,) m, attitude R (3, 3) NED←FRD and ν (6,): τ (6,) the FRD
+    thruster wrench (N, N·m), ``vehicle`` its index in the batch (for
+    per-vehicle currents), ``hp`` = ``hydro_parameters``, the current's
+    compiled form (kind, cparams, table); ``work`` (KINETICS_SCRATCH,) scratch:
 
         ν̇ = M⁻¹ (τ − C_RB(ν)ν − g(η) − C_A(ν_r)ν_r − D(ν_r)ν_r + M_A ν̇_c)."""
     M_RB, M_A, M_inv, D_L, D_Q, W, B, r_g, r_b = hp
-    nu = x[6:12]
-    R, T = work[0:9].reshape((3, 3)), work[54:63].reshape((3, 3))
-    v_c, nu_c, c_rb, g, h, fwork = work[9:12], work[12:18], work[18:24], work[24:30], work[30:36], work[36:48]
-    kinematics_into(x, nu, R, T, xdot)
-    current_at(kind, cparams, table, t, vehicle, x[0:3], v_c)
+    v_c, nu_c, c_rb, g, h, fwork, force = (work[0:3], work[3:9], work[9:15], work[15:21], work[21:27], work[27:39],
+                                           work[39:45])
+    current_at(kind, cparams, table, t, vehicle, position, v_c)
     body_current(R, v_c, nu_c)
     coriolis(M_RB, nu, c_rb)
     restoring(R[2], W, B, r_g, r_b, g)
     fluid_force(nu, nu_c, M_A, D_L, D_Q, h, fwork)
-    force = work[48:54]
     for i in range(6):
         force[i] = tau[i] - c_rb[i] - g[i] + h[i]
     for i in range(6):
         s = 0.0
         for j in range(6):
             s += M_inv[i, j] * force[j]
-        xdot[6 + i] = s
+        nu_dot[i] = s
 
 
-RHS_SCRATCH = 63  # floats of work space ``fossen_rhs`` takes
-RK4_SCRATCH = 36 + RHS_SCRATCH  # floats of work space ``rk4`` takes
+KINETICS_SCRATCH = 45  # floats of work space ``kinetics`` takes
+RHS_SCRATCH = 9 + KINETICS_SCRATCH  # floats of work space ``fossen_rhs`` takes
+STATE = 13  # [p (3) ; q (4) ; ν (6)] per vehicle
+RK4_SCRATCH = 3 * STATE + RHS_SCRATCH  # floats of work space ``rk4`` takes
+
+
+@numba.njit(cache=True, inline="always")
+def fossen_rhs(t, x, tau, vehicle, hp, kind, cparams, table, x_dot, work):
+    """x_dot (13,) = [ṗ ; q̇ ; ν̇] of one vehicle at time t (s), x = [p ; q ;
+    ν] (13,): the quaternion kinematics (``quaternion_kinematics_into``) and
+    ``kinetics`` (its arguments as there); ``work`` (RHS_SCRATCH,) scratch."""
+    R = work[0:9].reshape((3, 3))
+    nu = x[7:13]
+    quaternion_kinematics_into(x, nu, R, x_dot)
+    kinetics(t, x[0:3], R, nu, tau, vehicle, hp, kind, cparams, table, x_dot[7:13], work[9:RHS_SCRATCH])
 
 
 @numba.njit(cache=True, _nrt=False)
 def rk4(x, tau, t0, dt, steps, hp, kind, cparams, table, scratch):
-    """Advance every row of x (n, 12) = [η ; ν] by ``steps`` classical RK4
-    steps of dt (s) from t0 under held wrenches τ (n, 6); returns the end time.
-    x ← x + dt/6 (k1 + 2 k2 + 2 k3 + k4), the stages at t, t + dt/2, t + dt/2, t + dt.
-    ``scratch`` (RK4_SCRATCH,) is work space.
+    """Advance every row of x (n, 13) = [p ; q ; ν] by ``steps`` classical
+    RK4 steps of dt (s) from t0 under held wrenches τ (n, 6); returns the end
+    time. x ← x + dt/6 (k1 + 2 k2 + 2 k3 + k4), the stages at t, t + dt/2,
+    t + dt/2, t + dt; then q ← q/|q|. ``scratch`` (RK4_SCRATCH,) is work space.
 
     Compiled without numba's reference counting (``_nrt=False``): the
     kernels are inlined, allocate nothing, and every array outlives the call,
     so the counts would only cost atomic operations on every view."""
     n = x.shape[0]
-    k, xs, acc, work = scratch[0:12], scratch[12:24], scratch[24:36], scratch[36:36 + RHS_SCRATCH]
+    k, xs, acc = scratch[0:STATE], scratch[STATE:2 * STATE], scratch[2 * STATE:3 * STATE]
+    work = scratch[3 * STATE:RK4_SCRATCH]
     weight = (dt / 6, dt / 3, dt / 3, dt / 6)  # b_i dt
     offset = (dt / 2, dt / 2, dt, 0.0)  # c_(i+1) dt: the next stage's time and input step
     t = t0
@@ -89,20 +110,42 @@ def rk4(x, tau, t0, dt, steps, hp, kind, cparams, table, scratch):
         xv, tv = x[v], tau[v]
         t = t0
         for _ in range(steps):
-            for j in range(12):
+            for j in range(STATE):
                 xs[j] = xv[j]
                 acc[j] = xv[j]
             t_stage = t
             for i in range(4):
                 fossen_rhs(t_stage, xs, tv, v, hp, kind, cparams, table, k, work)
-                for j in range(12):
+                for j in range(STATE):
                     acc[j] += weight[i] * k[j]
                     xs[j] = xv[j] + offset[i] * k[j]
                 t_stage = t + offset[i]
-            for j in range(12):
-                xv[j] = acc[j]
+            norm = 1.0 / np.sqrt(acc[3] * acc[3] + acc[4] * acc[4] + acc[5] * acc[5] + acc[6] * acc[6])
+            for j in range(STATE):
+                xv[j] = acc[j] * norm if 3 <= j < 7 else acc[j]
             t = t + dt
     return t
+
+
+@numba.njit(cache=True)
+def fossen_state(x, eta, nu, R):
+    """η (Euler angles of R(q)), ν (n, 6) and R (n, 3, 3) NED←FRD of states
+    x (n, 13) = [p ; q ; ν]."""
+    for v in range(x.shape[0]):
+        rotation_from_quaternion_into(x[v, 3:7], R[v])
+        for i in range(3):
+            eta[v, i] = x[v, i]
+        euler_from_rotation_into(R[v], eta[v, 3:6])
+        for i in range(6):
+            nu[v, i] = x[v, 7 + i]
+
+
+def state_from_fossen(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """States x (n, 13) = [p ; q ; ν] of η, ν (n, 6) (the quaternion of the
+    Euler angles, ``twin.frames.quaternion_from_euler``)."""
+    eta, nu = np.atleast_2d(eta), np.atleast_2d(nu)
+    q = quaternion_from_euler(eta[:, 3], eta[:, 4], eta[:, 5])
+    return np.ascontiguousarray(np.concatenate([eta[:, :3], q, np.broadcast_to(nu, (len(eta), 6))], axis=1))
 
 
 @numba.njit(cache=True)
@@ -117,25 +160,35 @@ def thruster_wrench(B_alloc, thrust, tau):
 
 
 @numba.njit(cache=True)
-def _rhs_rows(t, x, tau, hp, kind, cparams, table, xdot):
-    work = np.empty(RHS_SCRATCH)
-    for v in range(x.shape[0]):
-        fossen_rhs(t, x[v], tau[v], v, hp, kind, cparams, table, xdot[v], work)
+def _euler_derivatives(t, eta, nu, tau, hp, kind, cparams, table, eta_dot, nu_dot):
+    """(η̇, ν̇) rows of ``fossen_derivatives``: η̇ = J(η) ν (``kinematics_into``), ν̇ = ``kinetics``."""
+    R, T = np.empty((3, 3)), np.empty((3, 3))
+    work = np.empty(KINETICS_SCRATCH)
+    for v in range(eta.shape[0]):
+        kinematics_into(eta[v], nu[v], R, T, eta_dot[v])
+        kinetics(t, eta[v, 0:3], R, nu[v], tau[v], v, hp, kind, cparams, table, nu_dot[v], work)
 
 
 def fossen_derivatives(t: float, eta: np.ndarray, nu: np.ndarray, tau: np.ndarray, vehicle: Vehicle,
                        current: CurrentField, M_inv: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """(η̇, ν̇) of the Fossen model (kernel ``fossen_rhs``) for a batch:
-    η, ν, τ (n, 6) → two (n, 6). τ is the thruster wrench in FRD (N, N·m);
-    the current is ``current`` at t and η[:, :3] (NED)."""
-    eta = np.atleast_2d(np.asarray(eta, dtype=float))
-    nu = np.atleast_2d(np.asarray(nu, dtype=float))
+    """(η̇, ν̇) of the Fossen model for a batch in Euler angles (seed Eqs.
+    1–5: ``kinematics_into`` and ``kinetics``): η, ν, τ (n, 6) → two (n, 6).
+    τ is the thruster wrench in FRD (N, N·m); the current is ``current`` at
+    t and η[:, :3] (NED)."""
+    eta = np.ascontiguousarray(np.atleast_2d(np.asarray(eta, dtype=float)))
     n = eta.shape[0]
-    x = np.ascontiguousarray(np.concatenate([eta, np.broadcast_to(nu, (n, 6))], axis=1))
+    nu = np.ascontiguousarray(np.broadcast_to(np.asarray(nu, dtype=float), (n, 6)))
     tau = np.ascontiguousarray(np.broadcast_to(np.asarray(tau, dtype=float), (n, 6)))
-    out = np.empty((n, 12))
-    _rhs_rows(float(t), x, tau, hydro_parameters(vehicle, M_inv), *current.compiled(t), out)
-    return out[:, :6].copy(), out[:, 6:].copy()
+    eta_dot, nu_dot = np.empty((n, 6)), np.empty((n, 6))
+    _euler_derivatives(float(t), eta, nu, tau, hydro_parameters(vehicle, M_inv), *current.compiled(t), eta_dot, nu_dot)
+    return eta_dot, nu_dot
+
+
+@numba.njit(cache=True)
+def _rhs_rows(t, x, tau, hp, kind, cparams, table, x_dot):
+    work = np.empty(RHS_SCRATCH)
+    for v in range(x.shape[0]):
+        fossen_rhs(t, x[v], tau[v], v, hp, kind, cparams, table, x_dot[v], work)
 
 
 class AnalyticEngine:
@@ -154,14 +207,15 @@ class AnalyticEngine:
         self.dt = float(dt)
         self._hp = hydro_parameters(vehicle)
         self._B_alloc = np.asarray(vehicle.allocation_matrix, dtype=float)
-        self._x = np.zeros((self.n, 12))  # [η ; ν] per vehicle
+        self._x = np.zeros((self.n, STATE))  # [p ; q ; ν] per vehicle
         self._tau = np.zeros((self.n, 6))
         self._scratch = np.zeros(RK4_SCRATCH)
         self.reset()
 
     def reset(self, eta=None, nu=None, t: float = 0.0) -> None:
-        self._x[:, :6] = 0.0 if eta is None else np.broadcast_to(np.asarray(eta, dtype=float), (self.n, 6))
-        self._x[:, 6:] = 0.0 if nu is None else np.broadcast_to(np.asarray(nu, dtype=float), (self.n, 6))
+        eta = np.zeros(6) if eta is None else np.asarray(eta, dtype=float)
+        nu = np.zeros(6) if nu is None else np.asarray(nu, dtype=float)
+        self._x[:] = state_from_fossen(np.broadcast_to(eta, (self.n, 6)), np.broadcast_to(nu, (self.n, 6)))
         self._thrust = np.zeros((self.n, self._B_alloc.shape[1]))
         self._tau[:] = 0.0
         self.t = float(t)
@@ -172,16 +226,18 @@ class AnalyticEngine:
 
     @property
     def eta(self) -> np.ndarray:
-        return self._x[:, :6].copy()
+        return self.state()[0]
 
     @property
     def nu(self) -> np.ndarray:
-        return self._x[:, 6:].copy()
+        return self._x[:, 7:].copy()
 
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(η, ν, R): (n, 6), (n, 6) and R = J1(η) (n, 3, 3), NED←FRD."""
-        eta = self.eta
-        return eta, self.nu, rotation_matrix(eta[:, 3], eta[:, 4], eta[:, 5])
+        """(η, ν, R) (``fossen_state``): (n, 6), (n, 6) and R = R(q) = J1(η)
+        (n, 3, 3), NED←FRD; fresh arrays."""
+        eta, nu, R = np.empty((self.n, 6)), np.empty((self.n, 6)), np.empty((self.n, 3, 3))
+        fossen_state(self._x, eta, nu, R)
+        return eta, nu, R
 
     def set_thrust(self, thrust_N) -> None:
         self._thrust = np.array(np.broadcast_to(thrust_N, self._thrust.shape), dtype=float)
@@ -193,7 +249,7 @@ class AnalyticEngine:
         self.t = rk4(self._x, self._tau, self.t, self.dt, int(n), self._hp, *self.current.compiled(t_end),
                      self._scratch)
         if not np.isfinite(self._x).all():
-            eta, nu = self._x[:, :6], self._x[:, 6:]
+            eta, nu, _ = self.state()
             bad = int(np.flatnonzero(~np.isfinite(self._x).all(1))[0])
             raise DivergenceError(
                 f"analytic engine diverged at t = {self.t:.3f} s (vehicle {bad}: eta {np.round(eta[bad], 3).tolist()}, "
@@ -210,17 +266,20 @@ def reference_solution(vehicle: Vehicle, current: CurrentField, thrust_fn, t_eva
     hp = hydro_parameters(vehicle)
     B_alloc = np.asarray(vehicle.allocation_matrix, dtype=float)
     compiled = current.compiled(float(t_eval[-1]) + 1.0)
-    out = np.empty((1, 12))
+    out = np.empty((1, STATE))
 
     def rhs(t, x):
         tau = (B_alloc @ np.asarray(thrust_fn(t), dtype=float))[None]
         _rhs_rows(float(t), np.ascontiguousarray(x[None]), tau, hp, *compiled, out)
         return out[0].copy()
 
-    x0 = np.concatenate([np.zeros(6) if eta0 is None else eta0, np.zeros(6) if nu0 is None else nu0])
+    x0 = state_from_fossen(np.zeros(6) if eta0 is None else eta0, np.zeros(6) if nu0 is None else nu0)[0]
     from scipy.integrate import solve_ivp  # the reference only: scipy's import is kept off the loop's start-up
 
     sol = solve_ivp(rhs, (t_eval[0], t_eval[-1]), x0, method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol, max_step=0.5)
     if not sol.success:
         raise DivergenceError(f"reference integration failed: {sol.message}")
-    return sol.y[:6].T, sol.y[6:].T
+    x = np.ascontiguousarray(sol.y.T)
+    eta, nu, R = np.empty((len(x), 6)), np.empty((len(x), 6)), np.empty((len(x), 3, 3))
+    fossen_state(x, eta, nu, R)
+    return eta, nu
