@@ -371,8 +371,9 @@ def test_missing_series_are_not_logged(tmp_path):
                 values["cross_track_error_m"] = series["cross_track_error_m"][i]
             rec.append(ti, values)
     temporal_entities = {c.entity_path for c in RrdReader(path).stream().to_chunks() if not c.is_static}
+    # The thruster sites get their normal marks at the first step even without a diagnosis.
     assert temporal_entities == {
-        "/world/auv", "/world/trail", "/state/euler_rad", "/error/cross_track_error_m"
+        "/world/auv", "/world/trail", "/state/euler_rad", "/error/cross_track_error_m", "/world/auv/mjcf/thrusters"
     }
     assert temporal(path, "/error/cross_track_error_m")["step"] == list(range(0, 50, 2))
 
@@ -497,3 +498,100 @@ def test_the_recording_opens_on_simulated_time():
 
     bp = blueprint("world/auv")
     assert bp.time_panel.timeline == "sim_time"
+
+
+# ------------------------------------------------------- opening on the story
+def eye(view):
+    e = view.properties["EyeControls3D"]
+    out = {}
+    for name in ("position", "look_target", "eye_up", "tracking_entity"):
+        batch = getattr(e, name)
+        out[name] = None if batch is None else batch.as_arrow_array().to_pylist()[0]
+    return out
+
+
+def the_3d_views(bp):
+    left = bp.root_container.contents[0]
+    row = left.contents[0]
+    return row, row.contents[0], row.contents[1]
+
+
+def test_the_scene_view_frames_the_whole_path_and_the_follow_view_sits_beside_it():
+    from twin.record import blueprint
+
+    bounds = np.array([[-10.0, 0.0, 1.0], [110.0, 100.0, 3.0]])
+    row, scene, follow = the_3d_views(blueprint("world/auv", bounds, [5.0, 2.0, 2.0, 0.0, 0.0, np.pi / 2]))
+    assert type(row).__name__ == "Horizontal"  # side by side, not tabs
+    e = eye(scene)
+    centre = bounds.mean(axis=0)
+    np.testing.assert_allclose(e["look_target"], centre, atol=1e-4)
+    offset = np.array(e["position"]) - centre
+    half = np.linalg.norm(bounds[1] - bounds[0]) / 2
+    # 2.8 half-diagonals away: every point of the bounds is inside a 21° half-angle cone.
+    assert np.linalg.norm(offset) == pytest.approx(2.8 * half, rel=1e-5)
+    assert offset[0] < 0 and offset[2] < 0 and offset[1] == pytest.approx(0, abs=1e-4)  # from the south, above
+    corners = np.array([[x, y, z] for x in bounds[:, 0] for y in bounds[:, 1] for z in bounds[:, 2]])
+    rays = corners - np.array(e["position"])
+    cos = rays @ (-offset) / (np.linalg.norm(rays, axis=1) * np.linalg.norm(offset))
+    assert np.all(cos >= np.cos(np.radians(21)))
+    assert e["eye_up"] == [0.0, 0.0, -1.0]  # NED: up is −z
+    assert "- /world/auv/current" in scene.contents
+    f = eye(follow)
+    assert f["tracking_entity"] == "/world/auv"
+    np.testing.assert_allclose(f["look_target"], [5.0, 2.0, 2.0], atol=1e-5)
+    # 2.5 m behind (heading east: to the west of it) and 1 m above the first pose
+    np.testing.assert_allclose(f["position"], [5.0, -0.5, 1.0], atol=1e-5)
+    assert "- /world/auv/marker" in follow.contents and "- /world/current" in follow.contents
+
+
+def test_the_recorder_frames_its_blueprint_on_the_logged_scene(tmp_path):
+    with Recorder(tmp_path / "b.rrd", model=SCENE, recording_id="b") as rec:
+        rec.log_scene([[0.0, 0.0], [40.0, 30.0]], [(50.0, 10.0, 5.0)], 2.0)
+        _, scene, _ = the_3d_views(rec.blueprint())
+        np.testing.assert_allclose(eye(scene)["look_target"], [27.5, 15.0, 2.0], atol=1e-4)  # x 0–55, y 0–30
+        # The follow view tracks an entity with bounds of its own: the pose entity has none.
+        assert eye(the_3d_views(rec.blueprint())[2])["tracking_entity"] == "/world/auv/follow"
+        rec.append(0.0, {"eta": np.array([1.0, 2.0, 2.0, 0.0, 0.0, 0.0])})
+    assert len(RrdReader(tmp_path / "b.rrd").blueprints()) == 1
+
+
+def test_trail_path_and_marker_keep_a_screen_width_at_any_zoom(run):
+    path, _, _ = run
+    # Negative radii are ui points in Rerun: a width on screen, not in metres.
+    assert static(path, "/world/trail")["LineStrips3D:radii"][0] < 0
+    assert static(path, "/world/path")["LineStrips3D:radii"][0] < 0
+    marker = static(path, "/world/auv/marker")
+    assert marker["Points3D:positions"] == [[0.0, 0.0, 0.0]] and marker["Points3D:radii"][0] < 0
+    # What the follow view tracks: opposite corners of a box around the body origin, drawn at zero size.
+    follow = np.array(static(path, "/world/auv/follow")["Points3D:positions"])
+    np.testing.assert_allclose(follow.sum(axis=0), 0.0, atol=1e-7)
+    assert np.all(np.abs(follow[0]) > 0.2) and static(path, "/world/auv/follow")["Points3D:radii"] == [0.0]
+
+
+def test_the_faulty_thruster_is_marked_from_its_diagnosis_on(run):
+    path, t, _ = run
+    marks = temporal(path, "/world/auv/mjcf/thrusters")
+    assert marks["step"] == [0, FAULT_STEP]  # the first step and the one change
+    before, after = (np.array(marks["Points3D:colors"][i], dtype=np.uint32) for i in (0, 1))
+    red, orange = 0xE61E1EFF, 0xFF8C00FF  # FAULT_COLOR, THRUST_COLOR as RGBA u32
+    assert list(before) == [orange] * 6
+    assert list(after) == [orange, orange, red, orange, orange, orange]
+    assert marks["Points3D:labels"][1][2] == "F3 entwined" and marks["Points3D:labels"][1][0] == "F1"
+    radii = marks["Points3D:radii"][1]
+    assert radii[2] > 3 * radii[0]
+
+
+def test_the_scene_current_arrow_is_sized_for_the_whole_path(run):
+    path, t, series = run
+    arrows = temporal(path, "/world/current")
+    steps = np.array(arrows["step"])
+    np.testing.assert_array_equal(steps, np.arange(0, N, 10))
+    origins = np.array([o[0] for o in arrows["Arrows3D:origins"]])
+    np.testing.assert_allclose(origins, series["eta"][steps, :3], atol=F32)
+    # The scene of `record`: the path, and the obstacles (30, 5, r 2) and (50, −3, r 1.5), 2 m tall at 2 m.
+    pts = np.column_stack([t * 0.15, 8 * np.sin(t * 0.015), np.full(len(t), 2.0)])
+    boxes = np.array([[28.0, 3.0, 1.0], [32.0, 7.0, 3.0], [48.5, -4.5, 1.0], [51.5, -1.5, 3.0]])
+    lo, hi = np.vstack([pts, boxes]).min(axis=0), np.vstack([pts, boxes]).max(axis=0)
+    scale = 0.3 * np.linalg.norm(hi - lo) / 2 / 0.1  # 0.1 m/s drawn as 30 % of the half-diagonal
+    vectors = np.array([v[0] for v in arrows["Arrows3D:vectors"]])
+    np.testing.assert_allclose(vectors, series["current_mps"][steps] * scale, rtol=1e-5, atol=1e-5)

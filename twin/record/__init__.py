@@ -1,4 +1,5 @@
-"""Rerun recordings of a run: static MJCF geometry, buffered columns per flush.
+"""Rerun recordings of a run, to a file and/or live to a viewer: static MJCF geometry,
+buffered columns per flush.
 
 World frame. The recording speaks Fossen like the rest of the API: the
 ``world`` entity is NED (x north, y east, z down), declared with
@@ -12,10 +13,14 @@ Entities (``n`` = thrusters, names from ``thruster_names``)::
     world                       ViewCoordinates (static)
     world/<body>                Transform3D per step (from eta)
     world/<body>/mjcf/<geom>    Boxes3D | Ellipsoids3D | Capsules3D | Cylinders3D | Mesh3D (static)
-    world/<body>/mjcf/thrusters Points3D at the thruster sites (static)
+    world/<body>/mjcf/thrusters Points3D at the thruster sites (static); colours, radii, labels at the first
+                                step and at each diagnosis change (red, larger, "<name> <fault kind>" if faulty)
     world/<body>/mjcf/thrust    Arrows3D along each site's x axis, length thrust × force_scale
+    world/<body>/marker         Points3D at the body origin, a fixed size on screen (static)
     world/trail                 LineStrips3D, one segment per step (the blueprint shows all past ones)
     world/<body>/current        Arrows3D above the vehicle: the NED current turned into FRD, × current_scale
+    world/current               Arrows3D from the vehicle, every 10th step: the NED current sized for the
+                                whole-path view (``Recorder.scene_current_scale``)
     world/path, world/obstacles LineStrips3D, Cylinders3D (static, ``log_scene``)
     state/euler_rad, state/nu, state/current_mps                       Scalars
                                 (position only in the 3D view: every per-step entity adds ~20 B/step of index columns)
@@ -34,9 +39,10 @@ Timelines: ``sim_time`` (duration, s) and ``step`` (sequence, the count of
 input alone.
 
 Modules: ``recorder`` (the stateful ``Recorder``), ``blueprint`` (view
-layout), ``scene`` (static vehicle, path, obstacles), ``series`` (step
-buffers and the columns a flush sends), ``events`` (the event table),
-``entities`` (paths, timelines, shared conversions).
+layout: the whole path and a follow view), ``scene`` (static vehicle, path,
+obstacles), ``series`` (step buffers and the columns a flush sends),
+``events`` (the event table), ``entities`` (paths, timelines, shared
+conversions), ``live`` (checked gRPC endpoints, a spawned viewer).
 """
 
 from twin.record.blueprint import blueprint

@@ -16,10 +16,15 @@ from twin.record.blueprint import blueprint
 from twin.record.entities import STANDARD, Columns, series_entity
 from twin.record.events import event_columns
 from twin.record.live import grpc_sink
-from twin.record.scene import path_and_obstacles, vehicle_geometry, vehicle_static
+from twin.record.scene import path_and_obstacles, scene_bounds, vehicle_geometry, vehicle_static
 from twin.record.series import Buffer, derived_columns, other_series_names, scalar_columns, series_names, write_step
 from twin.result import Event
 from twin.vehicle import load_model
+
+
+SCENE_CURRENT_MPS = 0.1  # m/s drawn as SCENE_CURRENT_SHARE of the scene's half-diagonal
+SCENE_CURRENT_SHARE = 0.3
+DEFAULT_SCENE_M = 10.0  # half-diagonal assumed before (or without) log_scene
 
 
 class Recorder:
@@ -29,7 +34,7 @@ class Recorder:
     parent folder must exist); ``stream=URL`` (a Rerun gRPC URL such as
     ``rerun+http://127.0.0.1:9876/proxy``, see ``twin.record.live``) also or,
     with ``path=None``, only sends the same data to the viewer or server
-    listening there. It stores the blueprint, logs the MJCF geometry
+    listening there. It logs the MJCF geometry
     of ``model`` (an ``MjModel`` or an MJCF path) once as static data and
     then takes one control step per ``append``. Every ``flush_every`` steps,
     and on ``close``, the buffered steps go out with ``send_columns``.
@@ -39,7 +44,11 @@ class Recorder:
 
     The vehicle is the MJCF body with a free joint. ``force_scale`` (m/N)
     sets the thrust arrows' length, ``current_scale`` (s) the current
-    arrow's (a 0.1 m/s current at 10 s is drawn 1 m long).
+    arrow's (a 0.1 m/s current at 10 s is drawn 1 m long). The blueprint
+    (``twin.record.blueprint``) goes out once, at the first flush: framed on
+    the scene of ``log_scene`` (called before it) and the first pose.
+    The whole-path view's current arrow draws ``SCENE_CURRENT_MPS`` as
+    ``SCENE_CURRENT_SHARE`` of the scene's half-diagonal.
 
     ``flush_interval_s`` (wall s) also flushes when that long has passed since
     the last flush, so a live viewer follows the run; by default 0.25 s when
@@ -103,6 +112,10 @@ class Recorder:
         self._events: list[tuple[float, int, Event]] = []
         self._named: set[str] = set()
         self._closed = False
+        self._bounds: np.ndarray | None = None  # scene corners from log_scene
+        self._blueprint_sent = False
+        self._start_eta: np.ndarray | None = None  # the first pose, for the follow view's eye
+        self.scene_current_scale = SCENE_CURRENT_SHARE * DEFAULT_SCENE_M / SCENE_CURRENT_MPS
         self.flush_interval_s = float(flush_interval_s)
         self._last_flush = time.perf_counter()
 
@@ -110,7 +123,7 @@ class Recorder:
         try:
             if self.path is not None:
                 sinks.append(rr.FileSink(self.path))
-            self._rec.set_sinks(*sinks, default_blueprint=self.blueprint())
+            self._rec.set_sinks(*sinks)
         except RuntimeError as exc:
             raise DataError(f"cannot write recording {str(self.path)!r}: {str(exc).splitlines()[0]}") from None
         self._rec.set_log_time_enabled(False)
@@ -118,9 +131,9 @@ class Recorder:
         self._rec.send_recording_name(recording_id)
         self._log_static(vehicle_static(model, self.vehicle) + series_names(self.thruster_names))
 
-    def blueprint(self):
-        """The view layout (``twin.record.blueprint``) for this vehicle."""
-        return blueprint(self.body_entity)
+    def blueprint(self, start_eta=None):
+        """The view layout (``twin.record.blueprint``) for this vehicle, framed on the scene logged so far."""
+        return blueprint(self.body_entity, self._bounds, start_eta, self.vehicle.follow_entity)
 
     def log_scene(self, path_points, obstacles=(), depth: float = 0.0) -> None:
         """Log the desired path and the obstacles as static data.
@@ -130,7 +143,16 @@ class Recorder:
         cylinders 2 m tall centred at ``depth`` (m, positive down).
         """
         self._check_open("log_scene")
-        self._log_static(path_and_obstacles(path_points, obstacles, depth))
+        items = path_and_obstacles(path_points, obstacles, depth)
+        bounds = scene_bounds(path_points, obstacles, depth)
+        self._bounds = bounds if self._bounds is None else np.array([np.minimum(self._bounds[0], bounds[0]),
+                                                                     np.maximum(self._bounds[1], bounds[1])])
+        half = max(float(np.linalg.norm(self._bounds[1] - self._bounds[0])) / 2, 1.0)
+        if self._steps == 0:  # the arrows already sent keep their scale
+            self.scene_current_scale = SCENE_CURRENT_SHARE * half / SCENE_CURRENT_MPS
+        self._log_static(items)
+        if self._blueprint_sent:
+            self._send_blueprint()
 
     # ---------------------------------------------------------------- logging
     def append(self, time_s: float, values: dict) -> None:
@@ -165,6 +187,10 @@ class Recorder:
         self._check_open("flush")
         self._last_flush = time.perf_counter()
         n = self._count
+        if not self._blueprint_sent:
+            eta = self._buffers.get("eta")
+            first = np.flatnonzero(eta.present[:n]) if eta is not None else []
+            self._send_blueprint(eta.data[first[0]] if len(first) else None)
         if n:
             times = self._times[:n]
             steps = np.arange(self._steps - n, self._steps)
@@ -179,7 +205,7 @@ class Recorder:
                 self._send(scalar_columns(key, buf.data[:n][mask], times[mask], steps[mask]))
             derived, self._last_position, self._last_class = derived_columns(
                 self._buffers, n, times, steps, self.vehicle, self.force_scale, self.current_scale,
-                self._last_position, self._last_class,
+                self._last_position, self._last_class, self.scene_current_scale,
             )
             for columns in derived:
                 self._send(columns)
@@ -189,6 +215,12 @@ class Recorder:
         if self._events:
             events, self._events = self._events, []
             self._send(event_columns(events))
+
+    def _send_blueprint(self, start_eta=None) -> None:
+        if start_eta is not None:
+            self._start_eta = np.array(start_eta, dtype=float)
+        self._rec.send_blueprint(self.blueprint(self._start_eta), make_active=True, make_default=True)
+        self._blueprint_sent = True
 
     def _send(self, c: Columns) -> None:
         self._rec.send_columns(c.entity, indexes=c.indexes, columns=c.columns, strict=True)

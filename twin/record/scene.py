@@ -25,6 +25,15 @@ THRUST_COLOR = (255, 140, 0, 255)
 FAULT_COLOR = (230, 30, 30, 255)
 CURRENT_COLOR = (80, 255, 160, 255)
 OBSTACLE_COLOR = (150, 150, 150, 160)
+MARKER_COLOR = (255, 255, 255, 255)
+# Screen-space widths (ui points; Rerun stores them as negative radii) stay readable at any zoom.
+TRAIL_RADIUS = rr.Radius.ui_points(2.0)
+PATH_RADIUS = rr.Radius.ui_points(1.5)
+MARKER_RADIUS = rr.Radius.ui_points(6.0)
+SCENE_CURRENT_RADIUS = rr.Radius.ui_points(2.5)
+FOLLOW_HALF_SIZE = (0.5, 0.35, 0.25)  # m, FRD: the bounds the follow view tracks around the body
+SITE_RADIUS = 0.012  # m, a thruster site
+FAULT_SITE_RADIUS = 0.05  # m, a thruster site diagnosed faulty
 
 
 @dataclass(frozen=True)
@@ -33,6 +42,11 @@ class VehicleGeometry:
 
     ``site_pos`` (n, 3) m and ``site_axis`` (n, 3) unit thrust axes (site x)
     are in the vehicle body's FLU frame, in ``thruster_names`` order.
+    ``follow_entity`` is what a 3D view tracks to follow the vehicle: Rerun
+    follows an entity's own bounds (``entity`` only carries the pose, no
+    bounds) and sets the eye's starting distance from them, so it is two
+    zero-size points at opposite corners of a ±``FOLLOW_HALF_SIZE`` (m, FRD)
+    box around the body origin.
     """
 
     body_id: int
@@ -40,6 +54,10 @@ class VehicleGeometry:
     thruster_names: tuple[str, ...]
     site_pos: np.ndarray
     site_axis: np.ndarray
+
+    @property
+    def follow_entity(self) -> str:
+        return f"{self.entity}/follow"
 
 
 def vehicle_body(model: mujoco.MjModel) -> int:
@@ -123,7 +141,9 @@ def geom_archetype(model: mujoco.MjModel, g: int):
 
 def vehicle_static(model: mujoco.MjModel, vehicle: VehicleGeometry) -> list[tuple[str, object]]:
     """The world frame, the vehicle's geoms (groups 0–2) under their bodies, the thruster
-    sites, and the static styling of the per-step 3D entities (thrust, trail, current)."""
+    sites, a screen-sized marker at the body origin (visible when the whole path is in
+    view), and the static styling of the per-step 3D entities (thrust, trail, currents).
+    The sites' colours, sizes and labels are per step (``series.thruster_marks``)."""
     m = model
     base = f"{vehicle.entity}/mjcf"
     # FRD ← FLU: 180° about x, quaternion [x y z w] = [1 0 0 0].
@@ -164,14 +184,31 @@ def vehicle_static(model: mujoco.MjModel, vehicle: VehicleGeometry) -> list[tupl
 
     labels = list(vehicle.thruster_names)
     out += [
-        (f"{base}/thrusters", rr.Points3D(vehicle.site_pos, radii=0.012, colors=THRUST_COLOR, labels=labels)),
-        # No static colors: they would override the per-step ones (static data wins in Rerun).
+        # No static colors, radii or labels: they would override the per-step ones (static data wins in Rerun).
+        (f"{base}/thrusters", rr.Points3D(vehicle.site_pos)),
         (f"{base}/thrust", rr.Arrows3D.from_fields(origins=vehicle.site_pos, radii=0.008, labels=labels)),
-        ("world/trail", rr.LineStrips3D.from_fields(colors=TRAIL_COLOR, radii=0.02)),
+        ("world/trail", rr.LineStrips3D.from_fields(colors=TRAIL_COLOR, radii=TRAIL_RADIUS)),
         # 0.4 m above the body origin (FRD z down), clear of the hull.
         (f"{vehicle.entity}/current", rr.Arrows3D.from_fields(origins=[[0.0, 0.0, -0.4]], colors=CURRENT_COLOR, radii=0.01)),
+        (f"{vehicle.entity}/marker", rr.Points3D([[0.0, 0.0, 0.0]], colors=MARKER_COLOR, radii=MARKER_RADIUS)),
+        (vehicle.follow_entity, rr.Points3D([FOLLOW_HALF_SIZE, [-v for v in FOLLOW_HALF_SIZE]], radii=0.0)),
+        ("world/current", rr.Arrows3D.from_fields(colors=CURRENT_COLOR, radii=SCENE_CURRENT_RADIUS)),
     ]
     return out
+
+
+def scene_bounds(path_points, obstacles=(), depth: float = 0.0) -> np.ndarray:
+    """(2, 3) NED lower and upper corners (m) of the path and the obstacles (their 2 m height included);
+    inputs as ``path_and_obstacles``, already validated by it."""
+    pts = np.asarray(path_points, dtype=float)
+    if pts.shape[1] == 2:
+        pts = np.column_stack([pts, np.full(len(pts), float(depth))])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    for o in obstacles:
+        x, y, r = (o.x, o.y, o.radius) if hasattr(o, "radius") else o
+        lo = np.minimum(lo, [x - r, y - r, depth - 1.0])
+        hi = np.maximum(hi, [x + r, y + r, depth + 1.0])
+    return np.array([lo, hi])
 
 
 def path_and_obstacles(path_points, obstacles=(), depth: float = 0.0) -> list[tuple[str, object]]:
@@ -189,7 +226,7 @@ def path_and_obstacles(path_points, obstacles=(), depth: float = 0.0) -> list[tu
         raise DataError(f"log_scene depth={depth!r} must be finite (m, positive down)")
     if pts.shape[1] == 2:
         pts = np.column_stack([pts, np.full(len(pts), float(depth))])
-    out: list[tuple[str, object]] = [("world/path", rr.LineStrips3D([pts], colors=PATH_COLOR, radii=0.03))]
+    out: list[tuple[str, object]] = [("world/path", rr.LineStrips3D([pts], colors=PATH_COLOR, radii=PATH_RADIUS))]
     try:
         obs = np.array(
             [(o.x, o.y, o.radius) if hasattr(o, "radius") else tuple(o) for o in obstacles], dtype=float

@@ -5,7 +5,11 @@ Series keep their twin.result names and units (entity table in
 η[0:3] m NED, attitude J1(φ, θ, ψ), Fossen 2021 Eq. 2.18), one trail segment
 per step, the NED current turned into FRD (× ``current_scale`` s, m drawn),
 thrust arrows along each site's axis (× ``force_scale`` m/N, red where the
-diagnosed class is not normal). Diagnosis changes become text lines.
+diagnosed class is not normal), the thruster sites red, enlarged and
+labelled with the fault kind from the step a fault is diagnosed, and, every
+``SCENE_CURRENT_EVERY`` steps, the current as a world-frame arrow at the
+vehicle sized for the whole-path view (× ``scene_current_scale`` s).
+Diagnosis changes become text lines.
 Functions take the buffered rows and return ``Columns``; the state carried
 across flushes (last position, last class) goes in and out as arguments.
 """
@@ -19,7 +23,9 @@ from twin.errors import DataError
 from twin.faults import FAULT_KINDS
 from twin.frames import quaternion_from_euler, rotation_matrix
 from twin.record.entities import FIXED_SHAPES, PER_THRUSTER, SCALAR_KEYS, STANDARD, Columns, index, series_entity, xyzw
-from twin.record.scene import FAULT_COLOR, THRUST_COLOR, VehicleGeometry
+from twin.record.scene import FAULT_COLOR, FAULT_SITE_RADIUS, SITE_RADIUS, THRUST_COLOR, VehicleGeometry
+
+SCENE_CURRENT_EVERY = 10  # steps between two whole-path-view current arrows
 
 
 class Buffer:
@@ -131,6 +137,30 @@ def current_columns(body_entity: str, eta: np.ndarray, current: np.ndarray, scal
     return Columns(f"{body_entity}/current", index(times, steps), rr.Arrows3D.columns(vectors=v_body))
 
 
+def scene_current_columns(eta: np.ndarray, current: np.ndarray, scale: float, times, steps) -> Columns | None:
+    """The current (NED, m/s) × ``scale`` (s) as an arrow from the vehicle position, at the rows whose step is
+    a multiple of ``SCENE_CURRENT_EVERY`` (None if there is none)."""
+    rows = np.flatnonzero(np.asarray(steps) % SCENE_CURRENT_EVERY == 0)
+    if not len(rows):
+        return None
+    cols = rr.Arrows3D.columns(origins=eta[rows, :3], vectors=current[rows] * scale)
+    return Columns("world/current", index(np.asarray(times)[rows], np.asarray(steps)[rows]), cols)
+
+
+def thruster_marks(vehicle: VehicleGeometry, classes: np.ndarray, times, steps) -> Columns:
+    """The thruster sites at each given row (k, n classes): red, ``FAULT_SITE_RADIUS`` and labelled
+    ``<name> <fault kind>`` where the class is not normal, else thrust-coloured, ``SITE_RADIUS``, the name."""
+    cls = np.rint(np.atleast_2d(classes)).astype(int)
+    k, n = cls.shape
+    faulty = cls != 0
+    colors = np.where(faulty[..., None], FAULT_COLOR, THRUST_COLOR).reshape(-1, 4).astype(np.uint8)
+    radii = np.where(faulty, FAULT_SITE_RADIUS, SITE_RADIUS).ravel()
+    labels = [name if c == 0 else f"{name} {FAULT_KINDS[c] if 0 <= c < len(FAULT_KINDS) else f'class {c}'}"
+              for row in cls for name, c in zip(vehicle.thruster_names, row)]
+    cols = rr.Points3D.columns(colors=colors, radii=radii, labels=labels).partition(np.full(k, n))
+    return Columns(f"{vehicle.entity}/mjcf/thrusters", index(times, steps), cols)
+
+
 def thrust_columns(vehicle: VehicleGeometry, thrust: np.ndarray, faulty: np.ndarray, scale: float, times, steps) -> Columns:
     """Thrust arrows (k rows of n) along the site axes, length thrust (N) × ``scale`` (m/N);
     red where ``faulty`` (k, n)."""
@@ -179,9 +209,10 @@ def derived_columns(
     current_scale: float,
     last_position,
     last_class,
+    scene_current_scale: float = 100.0,
 ) -> tuple[list[Columns], np.ndarray | None, np.ndarray | None]:
     """Columns built from several keys over the first ``n`` buffered rows: pose and trail,
-    current arrow, thrust arrows, diagnosis changes. Returns them with the new
+    current arrows, thrust arrows, thruster marks, diagnosis changes. Returns them with the new
     (last_position, last_class)."""
     out: list[Columns] = []
     eta = buffers.get("eta")
@@ -195,6 +226,10 @@ def derived_columns(
             if both.any():
                 out.append(current_columns(vehicle.entity, eta.data[:n][both], cur.data[:n][both], current_scale,
                                            times[both], steps[both]))
+                scene = scene_current_columns(eta.data[:n][both], cur.data[:n][both], scene_current_scale,
+                                              times[both], steps[both])
+                if scene is not None:
+                    out.append(scene)
     thrust = buffers.get("thrust_N")
     diag = buffers.get("diagnosis_class")
     if thrust is not None and thrust.present[:n].any():
@@ -205,12 +240,23 @@ def derived_columns(
             # Red where the monitor diagnoses a fault (class ≠ normal) at that step.
             faulty = diag.present[:n][mask, None] & (diag.data[:n][mask] != 0)
         out.append(thrust_columns(vehicle, T, faulty, force_scale, times[mask], steps[mask]))
+    n_thr = len(vehicle.thruster_names)
     if diag is not None and diag.present[:n].any():
         mask = diag.present[:n]
+        cls = np.rint(diag.data[:n][mask]).astype(int)
+        # Thruster marks at the first row ever and wherever a class changes.
+        prev = np.vstack([np.full((1, n_thr), -1) if last_class is None else last_class[None], cls[:-1]])
+        rows = np.flatnonzero(np.any(cls != prev, axis=1))
+        if len(rows):
+            out.append(thruster_marks(vehicle, cls[rows], times[mask][rows], steps[mask][rows]))
         typ = buffers.get("typicality")
         typ_rows = typ.data[:n][mask] if typ is not None and typ.present[:n][mask].all() else None
         change, last_class = diagnosis_changes(diag.data[:n][mask], typ_rows, last_class, vehicle.thruster_names,
                                                times[mask], steps[mask])
         if change is not None:
             out.append(change)
+    elif last_class is None and n:
+        # No diagnosis (yet): the sites in their normal marks from the first step.
+        out.append(thruster_marks(vehicle, np.zeros((1, n_thr)), times[:1], steps[:1]))
+        last_class = np.zeros(n_thr, dtype=int)
     return out, last_position, last_class
