@@ -22,7 +22,8 @@ def register(sub) -> None:
                    help="the adversary's largest current speed, m/s (default: the scenario's [current] max_speed_mps);"
                         " its smallest becomes 0")
     p.add_argument("--budget", choices=("quick", "standard", "thorough"), default="standard",
-                   help="swarm sizes and generations (quick: a smoke run; standard: the default)")
+                   help="swarm sizes and generations (quick: a smoke run; standard: the default;"
+                        " thorough: larger swarms, twice the outer iterations, a recheck)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -31,8 +32,8 @@ BUDGETS = {
     "quick": dict(n_x=4, n_y=2, n_m1=1, n_m2=1, n_m3=1, archive_size=2, n_response=2, response_generations=1,
                   final_generations=1, max_rechecks=0),
     "standard": {},
-    "thorough": dict(n_x=16, n_y=10, n_m1=5, n_m2=5, n_m3=6, archive_size=8, n_response=10,
-                     response_generations=5, final_generations=8, max_rechecks=2),
+    "thorough": dict(n_x=16, n_y=4, n_m1=3, n_m2=1, n_m3=4, archive_size=4, n_response=4, response_generations=2,
+                     final_generations=3, max_rechecks=1),
 }
 
 

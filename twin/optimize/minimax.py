@@ -355,8 +355,8 @@ def minimax(
         design, so the search starts from what is already known.
     callback : called after every generation as ``callback(generation,
         best_value, elapsed_s)``, best_value the lowest worst case found so
-        far (while P1 runs, the lower of that and P1's Eq. 21 best); its
-        return value is ignored.
+        far (while P1 and P2 run, the lower of that and P1's Eq. 21 best);
+        its return value is ignored.
 
     Returns
     -------
@@ -484,7 +484,7 @@ def minimax(
         for _ in range(n_m2):
             _move(p2, ylow, yhigh, yvmax, **move)
             _update_best(p2, -obj.pairs(p1.best, p2.pos).min(axis=0))
-            tick(incumbent)
+            tick(min(incumbent, float(p1.best_cost[p1.g])))
 
     # The corners of the y box are cheap candidates, and where f is convex
     # in y (or linear) the worst case is one of them; a swarm seeded only
