@@ -6,7 +6,10 @@ order: no recorder (baseline); a ``Recorder`` writing an ``.rrd`` file; a
 --serve-grpc``, a separate process started here, the stand-in for a viewer:
 no display needed) with its default 0.25 s live flush interval. Each is
 repeated ``--repeat`` times and the best wall time kept; the recorder's time
-includes closing it (the final flush to the file or the server).
+includes closing it (the final flush to the file or the server). The process
+CPU time (all threads: Rerun's encoder, compressor and gRPC client included;
+not the server's) is printed beside it, and the load average before and
+after: on shared cores the wall-time ratio moves with the neighbours' load.
 
 Goal: live ≤ 1.2 × no recording.
 
@@ -17,6 +20,7 @@ Goal: live ≤ 1.2 × no recording.
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import socket
 import subprocess
@@ -67,16 +71,16 @@ def serve() -> tuple[subprocess.Popen, str]:
     raise SystemExit("bench_live: rerun --serve-grpc did not listen within 20 s")
 
 
-def timed(scenario, args, **recorder_kw) -> tuple[float, float]:
-    """(wall s, simulated s) of one run, the recorder's close included."""
-    t0 = time.perf_counter()
+def timed(scenario, args, **recorder_kw) -> tuple[float, float, float]:
+    """(wall s, process CPU s, simulated s) of one run, the recorder's close included."""
+    t0, c0 = time.perf_counter(), time.process_time()
     if recorder_kw:
         with Recorder(model=load_model(scenario.mjcf), recording_id=f"{scenario.name}-bench",
                       flush_every=scenario.recording.flush_every, **recorder_kw) as rec:
             result = run_scenario(scenario, recorder=rec, time_limit_s=args.time_limit)
     else:
         result = run_scenario(scenario, time_limit_s=args.time_limit)
-    return time.perf_counter() - t0, result.metrics["sim_time_s"]
+    return time.perf_counter() - t0, time.process_time() - c0, result.metrics["sim_time_s"]
 
 
 def main() -> None:
@@ -86,6 +90,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="runs per variant; the best wall time is kept")
     args = ap.parse_args()
     scenario = load_scenario(args.scenario)
+    run_scenario(scenario, time_limit_s=10.0)  # compile and warm up outside the timings
+    load_before = os.getloadavg()[0]
     proc, url = serve()
     try:
         with tempfile.TemporaryDirectory() as tmp:
@@ -95,20 +101,23 @@ def main() -> None:
                 "file (.rrd)": {"path": rrd},
                 "live (gRPC server)": {"path": None, "stream": url},
             }
-            best, sim = {}, 0.0
+            best, cpu, sim = {}, {}, 0.0
             for _ in range(args.repeat):
                 for name, kw in variants.items():
-                    wall, sim = timed(scenario, args, **kw)
+                    wall, used, sim = timed(scenario, args, **kw)
                     best[name] = min(best.get(name, wall), wall)
+                    cpu[name] = min(cpu.get(name, used), used)
             size_mb = rrd.stat().st_size / 1e6
     finally:
         proc.terminate()
         proc.wait(timeout=10)
-    base = best["no recording"]
-    print(f"{args.scenario}: {sim:.0f} s simulated ({sim / 0.1:.0f} control steps), best of {args.repeat}")
+    base, base_cpu = best["no recording"], cpu["no recording"]
+    print(f"{args.scenario}: {sim:.0f} s simulated ({sim / 0.1:.0f} control steps), best of {args.repeat}; "
+          f"load average {load_before:.1f} → {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     for name, wall in best.items():
         extra = f"   file {size_mb:.1f} MB" if name.startswith("file") else ""
-        print(f"  {name:<20s} {wall:6.2f} s wall   ×{wall / base:5.2f}{extra}")
+        print(f"  {name:<20s} {wall:6.2f} s wall ×{wall / base:5.2f}   {cpu[name]:6.2f} s CPU ×{cpu[name] / base_cpu:5.2f}"
+              f"{extra}")
     ratio = best["live (gRPC server)"] / base
     print(f"live / no recording = {ratio:.2f} (goal ≤ {GOAL}): {'met' if ratio <= GOAL else 'NOT met'}")
 
