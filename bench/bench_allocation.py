@@ -30,10 +30,11 @@ from twin.control.autopilot import Autopilot, gains_from_vehicle
 from twin.resources import DEFAULT_MJCF
 from twin.thruster import ThrusterParams, thrust_limits
 from twin.vehicle import load_vehicle
+from twin.scenario import load_scenario
 
 BATCH = 1024
 DT = 0.05
-SUBSTEPS = 10  # physics steps per control step in the baseline
+SUBSTEPS = load_scenario("sine").simulation.physics_steps_per_control  # physics steps per control step (the paper cases')
 
 
 def best_time(fn, repeats: int) -> float:

@@ -4,9 +4,9 @@ the guidance and autopilot steps alone.
 
     python bench/bench_stack.py [--repeats 200]
 
-Baseline in the same run: the physics of one control step, ten raw
-``mujoco.mj_step`` of the default model (``twin.resources.DEFAULT_MJCF``;
-control dt 0.1 s over physics dt 0.01 s, the scenario defaults). Every time
+Baseline in the same run: the physics of one control step, its raw
+``mujoco.mj_step`` of the default model (``twin.resources.DEFAULT_MJCF``):
+as many as the paper cases take per control step (0.1 s over 5 ms: 20). Every time
 is printed with its ratio to that baseline. Goals: ≤ 200 µs for the stack
 of one vehicle, ≤ 20 ms for 1024.
 """
@@ -26,8 +26,9 @@ from twin.paths import sine_path
 from twin.resources import DEFAULT_MJCF
 from twin.thruster import ThrusterParams, command_for_thrust
 from twin.vehicle import load_vehicle
+from twin.scenario import load_scenario
 
-PHYSICS_STEPS_PER_CONTROL_STEP = 10
+PHYSICS_STEPS_PER_CONTROL_STEP = load_scenario("sine").simulation.physics_steps_per_control  # the paper cases'
 
 
 def per_call(fn, repeats, rounds=5):

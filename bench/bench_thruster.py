@@ -35,11 +35,12 @@ from twin.faults import Fault, FaultSchedule
 from twin.resources import DEFAULT_MJCF
 from twin.thruster import Battery, ThrusterBank, ThrusterParams, command_for_thrust
 from twin.vehicle import load_vehicle
+from twin.scenario import load_scenario
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from test_thruster import _coupled_rhs  # noqa: E402  (the reference the tests hold)
 
-PHYSICS_PER_CONTROL = 10
+PHYSICS_PER_CONTROL = load_scenario("sine").simulation.physics_steps_per_control  # the paper cases'
 CONTROL_DT_S = 0.1
 
 

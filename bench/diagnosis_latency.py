@@ -34,7 +34,7 @@ import numpy as np
 import twin.diagnosis.online as online
 from twin.faults import FAULT_KINDS
 from twin.run import run_scenario
-from twin.scenario import parse_scenario
+from twin.scenario import load_scenario, parse_scenario
 
 ONSET_S = 20.0
 SEED0 = 5
@@ -137,12 +137,12 @@ def part_weakest(seeds: int):
         print(f"{kind:14s} weakest {('none' if weakest is None else f'{weakest:.1f}'):>5s}   {marks}")
 
 
-PHYSICS_STEPS_PER_CONTROL_STEP = 10
+PHYSICS_STEPS_PER_CONTROL_STEP = load_scenario("sine").simulation.physics_steps_per_control  # the paper cases'
 
 
 def physics_baseline(repeats: int = 200, rounds: int = 5) -> float:
-    """Best-of-``rounds`` mean time (s) of one control step's physics: ten raw
-    ``mujoco.mj_step`` of the default model."""
+    """Best-of-``rounds`` mean time (s) of one control step's physics: the paper
+    cases' raw ``mujoco.mj_step`` per control step on the default model."""
     import mujoco
 
     from twin.resources import DEFAULT_MJCF
