@@ -56,15 +56,16 @@ def write_step(buffers: dict[str, Buffer], i: int, values: dict, capacity: int, 
     """
     try:
         for key, value in values.items():
+            # ndarray.shape directly: np.shape's dispatch is a third of this loop's time.
+            shape = value.shape if type(value) is np.ndarray else np.shape(value)
             buf = buffers.get(key)
             if buf is None:
-                shape = np.shape(value)
                 expected = expected_shape(key, n_thrusters)
                 if expected is not None and shape != expected:
                     raise DataError(f"append values[{key!r}] has shape {shape}; expected {expected}")
                 buf = buffers[key] = Buffer(capacity, shape)
-            if np.shape(value) != buf.shape:
-                raise DataError(f"append values[{key!r}] has shape {np.shape(value)}; it had {buf.shape} before")
+            if shape != buf.shape:
+                raise DataError(f"append values[{key!r}] has shape {shape}; it had {buf.shape} before")
             try:
                 buf.data[i] = value
             except (TypeError, ValueError):
