@@ -229,5 +229,6 @@ def test_a_lost_stream_keeps_the_file_whole(tmp_path, server):
         time.sleep(0.3)
         for i in range(100, 300):
             rec.append(i * 0.1, {"eta": np.array([0.1 * i, 0, 2, 0, 0, 0])})
+    assert rec.stream_error is not None  # noted, not raised: the run's result is not lost
     rows, _ = data(out)
     assert rows["/world/auv"] == 300
