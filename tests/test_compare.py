@@ -145,31 +145,25 @@ def test_the_three_methods_fly_the_same_currents_in_one_batch_each(recorded):
     assert len(rows) == 12 and {r[1] for r in rows} == set(METHODS)  # a progress call per run
 
 
-def test_mujoco_path_runs_each_method_on_each_current(tuned, monkeypatch):
-    flown = []
+def test_mujoco_path_flies_each_method_as_one_fleet_batch(tuned, monkeypatch):
+    calls = []
+    real = twin.run.run_batch_errors
 
-    class Fake:
-        series = {"cross_track_error_m": np.array([0.1, -0.3])}
-        metrics = {"path_length_m": 1.0, "mean_error_m": 0.2, "std_error_m": 0.1, "completed": True}
+    def spy(scenario, **kw):
+        calls.append((scenario, kw))
+        return real(scenario, **kw)
 
-    def fake_run(scenario, *, engine=None, time_limit_s=None, **kw):
-        flown.append((scenario.controller.kind, scenario.diagnosis.kind, engine, time_limit_s,
-                      scenario.current.build(None).velocity_ned))
-        return Fake()
-
-    monkeypatch.setattr(twin.compare, "run_scenario", fake_run)
+    monkeypatch.setattr(twin.compare, "run_batch_errors", spy)
     out = compare(parse_scenario(SCENARIO, name="cmp"), tuned, draws=2, seed=1, engine="mujoco", time_limit_s=2.0)
-    assert len(flown) == 3 * 3
-    by_method = {}
-    for kind, diag, engine, limit, v in flown:
-        assert engine == "mujoco" and limit == 2.0
-        by_method.setdefault((kind, diag), []).append(v)
-    assert set(by_method) == {("file", "oracle"), ("traditional", "oracle"), ("file", "none")}
-    seen = list(by_method.values())
-    assert all(s == seen[0] for s in seen)
-    np.testing.assert_allclose(seen[0], out["currents_mps"], rtol=0, atol=0)  # the worst case keeps its w
-    assert out["methods"]["tuned"]["max_error_m"] == 0.3
-    assert out["methods"]["traditional"]["completion_rate"] == 1.0
+    method_calls = [(sc, kw) for sc, kw in calls if kw.get("fuzzy_means") is None]
+    assert [(sc.controller.kind, sc.diagnosis.kind) for sc, _ in method_calls] == [
+        ("file", "oracle"), ("traditional", "oracle"), ("file", "none")]
+    for _, kw in method_calls:
+        assert kw["engine"] == "mujoco" and kw["n"] == 3 and kw["time_limit_s"] == 2.0  # 2 draws + the worst case
+        np.testing.assert_array_equal(kw["current"].v, out["currents_mps"])  # the worst case keeps its w
+    assert out["engine"] == "mujoco"
+    for m in METHODS:
+        assert all(r["max_error_m"] >= r["mean_error_m"] >= 0 for r in out["runs"][m])
 
 
 def test_fault_unaware_keeps_effectiveness_one_while_the_fault_is_injected(tuned):

@@ -248,3 +248,38 @@ def test_current_and_inflow_is_the_flow_each_thruster_meets():
     # One current row serves every vehicle.
     np.testing.assert_allclose(current_and_inflow(R, v_c[:1], nu, inflow_matrix(vehicle))[0][:, :3],
                                np.einsum("kji,j->ki", R, v_c[0]), atol=1e-15)
+
+
+def test_mujoco_fleet_flies_each_vehicle_as_its_own_run():
+    # n vehicles in one MuJoCo model (contacts off, block-diagonal dynamics)
+    # against n one-vehicle runs on the same currents: equal to round-off.
+    from twin.vehicle import fleet_model
+
+    sc = dataclasses.replace(load_scenario("obstacles"), diagnosis=dataclasses.replace(
+        load_scenario("obstacles").diagnosis, kind="oracle"))
+    currents = np.array([[0.03, 0.01, 0.0], [-0.02, 0.06, 0.0], [0.0, -0.08, 0.0]])
+    fleet = run_batch_errors(sc, n=3, current=BatchUniformCurrent(currents), engine="mujoco", time_limit_s=60.0)
+    for i in range(3):
+        one = run_batch_errors(sc, n=1, current=BatchUniformCurrent(currents[i:i + 1]), engine="mujoco",
+                               time_limit_s=60.0)
+        for key in ("mean_error_m", "max_abs_error_m", "path_length_m"):
+            assert fleet[key][i] == pytest.approx(one[key][0], rel=1e-12, abs=1e-15), key
+    assert len(set(np.round(fleet["mean_error_m"], 6))) == 3  # the currents made a difference
+    m = fleet_model(sc.mjcf, 3)
+    import mujoco
+
+    assert m.nu == 18 and m.nq == 21 and m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+
+
+def test_pfcm_monitor_in_a_mujoco_fleet_diagnoses_every_vehicle():
+    # Two vehicles with F5 entwined from 30 s (the obstacle case) under PFCM:
+    # each vehicle's own telemetry leads to its own reallocation of F5.
+    from twin.run import ClosedLoop
+
+    sc = load_scenario("obstacles")
+    loop = ClosedLoop(sc, engine="mujoco", n=2, current=BatchUniformCurrent(np.array([[0.03, 0.0, 0.0],
+                                                                                     [0.0, 0.03, 0.0]])))
+    while loop.time < 40.0:
+        loop.control()
+        loop.advance()
+    assert np.all(loop.k[:, 4] < 0.9) and np.all(loop.k[:, [0, 1, 2, 3, 5]] == 1.0)

@@ -24,8 +24,10 @@ which the tuned controller's mean |e| is below the traditional's, and the
 surrogate gap — the mean |analytic batch prediction (the tuner's objective,
 its coarse steps) − engine figure| of the tuned controller's mean |e| (m).
 
-On the analytic engine each method's runs are one batch
-(``twin.run.run_batch_errors``); on MuJoCo one ``run_scenario`` each.
+Each method's runs are one batch (``twin.run.run_batch_errors``): on MuJoCo
+a fleet model of one vehicle per current, stepped in one call (each vehicle
+as its own run would fly, to round-off; with PFCM the sensor noise is drawn
+for the batch, so a draw's noise differs from its single run's).
 """
 
 from __future__ import annotations
@@ -40,8 +42,8 @@ from twin.errors import ParameterError, ScenarioError
 from twin.resources import CONTROLLER_DIR
 from twin.scenario import ENGINES, ControllerSpec, CurrentSpec, DiagnosisSpec, read_toml
 from twin.control.tuned import DEFAULT_TUNED_FILE, load_tuned_params
-from twin.current import BatchUniformCurrent, UniformCurrent, horizontal_velocity
-from twin.run import run_batch_errors, run_scenario
+from twin.current import BatchUniformCurrent, horizontal_velocity
+from twin.run import run_batch_errors
 from twin.tuning import TuningSettings, tuning_scenario
 
 METHODS = ("tuned", "traditional", "fault_unaware")
@@ -109,23 +111,6 @@ def draw_currents(current: CurrentSpec, draws: int, seed: int) -> np.ndarray:
     return horizontal_velocity(speeds, angles).reshape(draws, 3)
 
 
-@dataclasses.dataclass(frozen=True)
-class _FixedCurrent(CurrentSpec):
-    """A uniform current given by its NED components (keeps a vertical part)."""
-
-    velocity_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def build(self, rng):
-        return UniformCurrent(self.velocity_ned)
-
-
-def _with_current(scenario, current_ned):
-    v = tuple(float(x) for x in current_ned)
-    cur = _FixedCurrent(kind="uniform", speed_mps=float(np.hypot(v[0], v[1])),
-                        direction_deg=float(np.degrees(np.arctan2(v[1], v[0]))), velocity_ned=v)
-    return dataclasses.replace(scenario, current=cur)
-
-
 def method_scenarios(scenario, tuned_path: Path) -> dict:
     """The scenario as each method flies it (controller and diagnosis replaced)."""
     ref = scenario.controller.speed_reference
@@ -152,26 +137,16 @@ def _check_options(scenario, draws, seed, engine, time_limit_s) -> None:
 
 
 def _run_method(sc, currents, labels, method, engine, time_limit_s, progress) -> list[dict]:
-    """One row per current: the run's Eq. 18 figures and whether it completed."""
-
+    """One row per current: the run's Eq. 18 figures and whether it completed,
+    all currents flown in one batch (``twin.run.run_batch_errors``; on MuJoCo
+    a fleet model, one vehicle per current)."""
+    r = run_batch_errors(sc, n=len(currents), current=BatchUniformCurrent(currents), time_limit_s=time_limit_s,
+                         engine=engine)
     rows = []
-    if engine == "analytic" and sc.diagnosis.kind != "pfcm":  # the PFCM monitor runs one vehicle
-        r = run_batch_errors(sc, n=len(currents), current=BatchUniformCurrent(currents), time_limit_s=time_limit_s,
-                             engine="analytic")
-        for i in range(len(currents)):
-            rows.append({"path_length_m": float(r["path_length_m"][i]), "mean_error_m": float(r["mean_error_m"][i]),
-                         "std_error_m": float(r["std_error_m"][i]), "max_error_m": float(r["max_abs_error_m"][i]),
-                         "completed": bool(r["completed"][i])})
-            if progress is not None:
-                progress(labels[i], method, rows[-1])
-        return rows
-    for i, cur in enumerate(currents):
-        r = run_scenario(_with_current(sc, cur), engine=engine, time_limit_s=time_limit_s)
-        e = r.series["cross_track_error_m"]
-        rows.append({"path_length_m": r.metrics["path_length_m"], "mean_error_m": r.metrics["mean_error_m"],
-                     "std_error_m": r.metrics["std_error_m"],
-                     "max_error_m": float(np.max(np.abs(e))) if len(e) else 0.0,
-                     "completed": bool(r.metrics["completed"])})
+    for i in range(len(currents)):
+        rows.append({"path_length_m": float(r["path_length_m"][i]), "mean_error_m": float(r["mean_error_m"][i]),
+                     "std_error_m": float(r["std_error_m"][i]), "max_error_m": float(r["max_abs_error_m"][i]),
+                     "completed": bool(r["completed"][i])})
         if progress is not None:
             progress(labels[i], method, rows[-1])
     return rows

@@ -40,17 +40,19 @@ from twin.faults import THRUSTER_NAMES
 from twin.metrics import track_length, tracking_statistics
 from twin.result import Event, RunResult
 from twin.thruster import TelemetryNoise, ThrusterBank, ThrusterParams
-from twin.vehicle import load_vehicle
+from twin.vehicle import fleet_model, load_vehicle
 
 SURFACED_DEPTH_M = 0.3
 
 
-def make_engine(kind: str, model, vehicle, current, n: int, physics_dt: float) -> Engine:
-    """The MuJoCo twin (n = 1) or the batch analytic engine."""
+def make_engine(kind: str, model, vehicle, current, n: int, physics_dt: float, mjcf=None) -> Engine:
+    """The MuJoCo twin (n > 1: a fleet model of ``mjcf``, ``twin.vehicle.fleet_model``) or the batch analytic engine."""
     if kind == "mujoco":
-        if n != 1:
-            raise ParameterError("the MuJoCo twin runs one vehicle; use the analytic engine for batches")
-        return MujocoEngine(model, vehicle, current, dt=physics_dt)
+        if n > 1:
+            if mjcf is None:
+                raise ParameterError("a MuJoCo batch needs the MJCF path to build its fleet model (mjcf=...)")
+            model = fleet_model(mjcf, n)
+        return MujocoEngine(model, vehicle, current, dt=physics_dt, n=n)
     if kind == "analytic":
         return AnalyticEngine(vehicle, current, n_vehicles=n, dt=physics_dt)
     raise ParameterError(f"engine {kind!r} is not one of mujoco, analytic")
@@ -82,7 +84,8 @@ class ClosedLoop:
         self.k_steps = sim.physics_steps_per_control
         self.current = scenario.current.build(rng) if current is None else current
         self.path, self.obstacles = scenario.path.build()
-        self.engine = make_engine(engine or sim.engine, self.model, self.vehicle, self.current, n, sim.physics_dt_s)
+        self.engine = make_engine(engine or sim.engine, self.model, self.vehicle, self.current, n, sim.physics_dt_s,
+                                  mjcf=scenario.mjcf)
         self.engine.reset(np.tile(scenario.initial.eta, (n, 1)), np.tile(scenario.initial.nu, (n, 1)))
         self.schedules = [scenario.faults] * n if schedules is None else list(schedules)
         if len(self.schedules) != n:
@@ -366,12 +369,10 @@ def load_controller(scenario) -> FuzzyController:
 
 def make_monitor(scenario, params: ThrusterParams, bank: ThrusterBank, schedules) -> LoopMonitor:
     """The scenario's diagnosis: the oracle, none (fault-unaware), or the
-    PFCM monitor (one vehicle)."""
+    PFCM monitor, for the schedules' vehicles."""
     if scenario.diagnosis.kind == "none":
         return FaultUnawareMonitor(len(schedules))
     if scenario.diagnosis.kind == "oracle":
         return OracleMonitor(params, bank.severities, len(schedules), scenario.diagnosis.latency_s,
                              bank.battery.open_circuit_V, schedules)
-    if len(schedules) != 1:
-        raise ParameterError("the PFCM monitor runs one vehicle; batches use the oracle diagnosis")
-    return PfcmMonitor(params, scenario.seed)
+    return PfcmMonitor(params, scenario.seed, n=len(schedules))

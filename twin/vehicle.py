@@ -168,6 +168,30 @@ class Vehicle:
         )
 
 
+def fleet_prefix(i: int) -> str:
+    """The name prefix of vehicle i's body, sites and actuators in a fleet model ("" for vehicle 0)."""
+    return "" if i == 0 else f"v{i}_"
+
+
+def fleet_model(path: str | Path = DEFAULT_MJCF, n: int = 1) -> mujoco.MjModel:
+    """The MJCF with n copies of its vehicle in one model, for stepping n
+    vehicles in one MuJoCo call: vehicle i's body, joint, sites and
+    thrusters carry ``fleet_prefix(i)``, all start at the body's own pose,
+    and contacts are off (the copies overlap and must not touch). n = 1 is
+    ``load_model(path)``. ModelError as ``load_model``."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ModelError(f"fleet of n = {n!r} vehicles: give a positive integer")
+    model = load_model(path)
+    if n == 1:
+        return model
+    spec = mujoco.MjSpec.from_file(str(path))
+    for i in range(1, int(n)):
+        copy = mujoco.MjSpec.from_file(str(path))
+        spec.worldbody.add_frame().attach_body(copy.body(VEHICLE_BODY), fleet_prefix(i), "")
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    return spec.compile()
+
+
 def load_vehicle(path: str | Path = DEFAULT_MJCF) -> tuple[mujoco.MjModel, Vehicle]:
     """Compile the MJCF and read the vehicle from it."""
     model = load_model(path)

@@ -1,16 +1,16 @@
-"""The PFCM monitor in the closed loop (``twin.run``): one vehicle's telemetry
+"""The PFCM monitor in the closed loop (``twin.run``): n vehicles' telemetry
 per control step → confirmed diagnoses → effectiveness for the allocator.
 
 ``update(t, telemetry)`` receives, per control step, a dict with
-``voltage_V``, ``current_A``, ``speed_rps`` (1, 6) noisy telemetry of the
-last control interval, ``supply_V`` (bus, V), ``command`` (6,) or (1, 6) the
-command applied over that interval, ``inflow_mps`` (6,) or (1, 6), and
+``voltage_V``, ``current_A``, ``speed_rps`` (n, 6) noisy telemetry of the
+last control interval, ``supply_V`` (n,) (bus, V), ``command`` (n, 6) the
+command applied over that interval, ``inflow_mps`` (6,) or (n, 6), and
 ``expected_speed_rps``, ``expected_current_A``, ``expected_voltage_V``: a
 healthy, noise-free thruster model run in parallel on the same commands and
 inflow. The residuals are taken against that dynamic expectation (rotor
 transients, command steps and reversals leave none), not against a steady
 state. It returns ``twin.result.Event``s and keeps ``k``, ``classes`` (index
-into FAULT_KINDS, −1 unknown) and ``typicality``, each (1, 6); ``k`` changes
+into FAULT_KINDS, −1 unknown) and ``typicality``, each (n, 6); ``k`` changes
 only when a diagnosis is confirmed (``twin.diagnosis.monitor.Monitor``).
 """
 
@@ -31,46 +31,49 @@ CONFIRM = 5
 TRAINING_PER_CLASS = 300
 
 
-def _row(x) -> np.ndarray:
-    """The one vehicle's (6,) values of a (6,) or (1, 6) array."""
+def _flat(x, n: int) -> np.ndarray:
+    """The (n·6,) values, vehicle by vehicle, of a (6,) or (n, 6) array."""
     a = np.asarray(x, dtype=float)
-    if a.ndim == 2:
-        return a[0]
-    return a if a.ndim < 2 else a.reshape(-1, a.shape[-1])[0]
+    return a.reshape(-1) if a.size == 6 * n else np.broadcast_to(a, (n, 6)).reshape(-1)
 
 
 class PfcmMonitor:
-    """The PFCM monitor (``twin.diagnosis.monitor``) in the loop, one vehicle:
+    """The PFCM monitor (``twin.diagnosis.monitor``) in the loop, n vehicles
+    (one ``Monitor`` over their 6 n thrusters, vehicle by vehicle):
     telemetry of the last control interval with the command that produced
     it and the healthy model's response to it → confirmed diagnoses →
     effectiveness k for the allocator. The classifier is trained on
     synthetic labelled steady telemetry of the healthy and faulty thruster
     model (seeded) with the sensor noise of a window, as a bench campaign
-    would; the detection test assumes ``noise`` (the bank's sensor noise)."""
+    would; the detection test assumes ``noise`` (the bank's sensor noise).
+    Events are raised for one vehicle only (n = 1)."""
 
-    def __init__(self, params: ThrusterParams, seed: int, noise: TelemetryNoise = TelemetryNoise()):
+    def __init__(self, params: ThrusterParams, seed: int, noise: TelemetryNoise = TelemetryNoise(), n: int = 1):
+        self.n = int(n)
         self.monitor = Monitor(params, trained_classifier(params, seed, noise), window=WINDOW, confirm=CONFIRM,
-                               noise=noise)
-        self.k = np.ones((1, 6))
-        self.classes = np.zeros((1, 6), dtype=int)
-        self.typicality = np.ones((1, 6))
+                               noise=noise, n_thrusters=6 * self.n)
+        self.k = np.ones((self.n, 6))
+        self.classes = np.zeros((self.n, 6), dtype=int)
+        self.typicality = np.ones((self.n, 6))
 
     def update(self, t: float, telemetry) -> list[Event]:
-        tel = telemetry
+        tel, n = telemetry, self.n
         supply = tel["supply_V"]
-        supply = float(supply[0] if isinstance(supply, np.ndarray) and supply.ndim == 1 else np.ravel(supply)[0])
-        expected = {}
-        for key in ("expected_speed_rps", "expected_current_A", "expected_voltage_V", "inflow_mps"):
-            if key in tel:
-                expected[key] = _row(tel[key])
-        events = self.monitor.update(t, _row(tel["command"]), supply, _row(tel["voltage_V"]), _row(tel["current_A"]),
-                                     _row(tel["speed_rps"]), **expected)
-        self.typicality[0] = self.monitor.typicalities()
+        if n == 1:
+            supply = float(supply[0] if isinstance(supply, np.ndarray) and supply.ndim == 1 else np.ravel(supply)[0])
+        else:
+            supply = np.repeat(np.broadcast_to(np.asarray(supply, dtype=float).reshape(-1), (n,)), 6)
+        expected = {key: _flat(tel[key], n)
+                    for key in ("expected_speed_rps", "expected_current_A", "expected_voltage_V", "inflow_mps")
+                    if key in tel}
+        events = self.monitor.update(t, _flat(tel["command"], n), supply, _flat(tel["voltage_V"], n),
+                                     _flat(tel["current_A"], n), _flat(tel["speed_rps"], n), **expected)
+        self.typicality[:] = self.monitor.typicalities().reshape(n, 6)
         if events:  # the classes and k change only with a confirmed diagnosis
-            self.k[0] = self.monitor.effectiveness()
-            self.classes[0] = [FAULT_KINDS.index(c) if c in FAULT_KINDS else -1
-                               for c in self.monitor.current_classes()]
-        return [e.as_event() for e in events]
+            self.k[:] = self.monitor.effectiveness().reshape(n, 6)
+            self.classes[:] = np.array([FAULT_KINDS.index(c) if c in FAULT_KINDS else -1
+                                        for c in self.monitor.current_classes()]).reshape(n, 6)
+        return [e.as_event() for e in events] if n == 1 else []
 
 
 _CLASSIFIERS: dict = {}

@@ -36,9 +36,9 @@ from numba import types
 
 from twin.current import CurrentField, UniformCurrent, current_at
 from twin.errors import DivergenceError, ModelError
-from twin.frames import FLIP, eta_from_mujoco_qpos, fossen_state_from_mujoco, mujoco_qpos_from_eta, mujoco_qvel_from_nu, nu_from_mujoco
+from twin.frames import FLIP, fossen_state_from_mujoco, mujoco_qpos_from_eta, mujoco_qvel_from_nu
 from twin.hydro import fluid_force, restoring
-from twin.vehicle import Vehicle
+from twin.vehicle import VEHICLE_BODY, Vehicle, fleet_prefix
 
 
 def _mujoco_library() -> str:
@@ -69,12 +69,12 @@ SUBSTEP_SCRATCH = 51
 
 
 @numba.njit(cache=True, _nrt=False)
-def substeps(m, d, k, t, dt, body, dof, qpos, qvel, qfrc_passive, qfrc_actuator, qfrc_bias, qfrc_applied, xmat, xpos,
-             warnings, watched, fp, kind, cparams, table, scratch):
+def substeps(m, d, k, t, dt, bodies, dofs, qpos, qvel, qfrc_passive, qfrc_actuator, qfrc_bias, qfrc_applied, xmat,
+             xpos, warnings, watched, fp, kind, cparams, table, scratch):
     """``k`` physics steps of the exact added-mass split (module docstring)
-    on the MuJoCo model/data at addresses m, d, from time t (s) with step dt.
-
-    ``body`` is the vehicle's body id, ``dof`` its free joint's first dof;
+    on the MuJoCo model/data at addresses m, d, from time t (s) with step dt,
+    for every vehicle v of the model: ``bodies[v]`` its body id, ``dofs[v]``
+    its free joint's first dof (vehicle v reads the current of batch index v);
     the arrays are views of the MjData fields of the same names
     (``warnings`` = ``warning.number``, ``watched`` the warning indices that
     mean instability); fp = (M_RB, M_A, M_A M⁻¹, D_L, D_Q, B, r_g, r_b) in
@@ -86,57 +86,67 @@ def substeps(m, d, k, t, dt, body, dof, qpos, qvel, qfrc_passive, qfrc_actuator,
 
     Per step, in body axes: ν = [Rᵀ v_w ; ω], F_b the generalised force MuJoCo
     will integrate, F_rb = F_b − M_RB [ω × v ; 0], h₀ = fluid force + buoyancy,
-    h = h₀ − M_A M⁻¹ (F_rb + h₀), applied as qfrc_applied = [R h_lin ; h_ang]."""
-    M_RB, M_A, M_A_M_inv, D_L, D_Q, B, r_g, r_b = fp
-    nu, f, nu_c, h, g = scratch[0:6], scratch[6:12], scratch[12:18], scratch[18:24], scratch[24:30]
-    pos, v_c, down, work = scratch[30:33], scratch[33:36], scratch[36:39], scratch[39:51]
+    h = h₀ − M_A M⁻¹ (F_rb + h₀), applied as qfrc_applied = [R h_lin ; h_ang]
+    (``_fluid_wrench``, vehicle by vehicle)."""
     for _ in range(k):
         mj_step1(m, d)
         mj_fwdActuation(m, d)
-        R = xmat[body].reshape((3, 3))  # world (z-up) ← body (FLU)
-        for i in range(3):
-            nu[i] = R[0, i] * qvel[dof] + R[1, i] * qvel[dof + 1] + R[2, i] * qvel[dof + 2]
-            nu[3 + i] = qvel[dof + 3 + i]
-        for i in range(6):
-            f[i] = qfrc_passive[dof + i] + qfrc_actuator[dof + i] - qfrc_bias[dof + i]
-        f0, f1, f2 = f[0], f[1], f[2]
-        for i in range(3):
-            f[i] = R[0, i] * f0 + R[1, i] * f1 + R[2, i] * f2
-        # The current at the NED position, into body axes (z-up world = FLIP NED).
-        pos[0], pos[1], pos[2] = xpos[body, 0], -xpos[body, 1], -xpos[body, 2]
-        current_at(kind, cparams, table, t, 0, pos, v_c)
-        c0, c1, c2 = v_c[0], -v_c[1], -v_c[2]
-        for i in range(3):
-            nu_c[i] = R[0, i] * c0 + R[1, i] * c1 + R[2, i] * c2
-            nu_c[3 + i] = 0.0
-        # F_rb = F_b − M_RB [ω × v ; 0]
-        a0 = nu[4] * nu[2] - nu[5] * nu[1]
-        a1 = nu[5] * nu[0] - nu[3] * nu[2]
-        a2 = nu[3] * nu[1] - nu[4] * nu[0]
-        for i in range(6):
-            f[i] -= M_RB[i, 0] * a0 + M_RB[i, 1] * a1 + M_RB[i, 2] * a2
-        # h₀ = −C_A(ν_r)ν_r − D(ν_r)ν_r + M_A ν̇_c − g_B(η), buoyancy only (MuJoCo applies the weight).
-        fluid_force(nu, nu_c, M_A, D_L, D_Q, h, work)
-        for i in range(3):
-            down[i] = -R[2, i]
-        restoring(down, 0.0, B, r_g, r_b, g)
-        for i in range(6):
-            h[i] -= g[i]
-            f[i] += h[i]
-        # h = h₀ − M_A M⁻¹ (F_rb + h₀)
-        for i in range(6):
-            s = 0.0
-            for j in range(6):
-                s += M_A_M_inv[i, j] * f[j]
-            g[i] = h[i] - s
-        for i in range(3):
-            qfrc_applied[dof + i] = R[i, 0] * g[0] + R[i, 1] * g[1] + R[i, 2] * g[2]
-            qfrc_applied[dof + 3 + i] = g[3 + i]
+        for v in range(bodies.size):
+            _fluid_wrench(bodies[v], dofs[v], v, t, qvel, qfrc_passive, qfrc_actuator, qfrc_bias, qfrc_applied, xmat,
+                          xpos, fp, kind, cparams, table, scratch)
         mj_step2(m, d)
         t = t + dt
         if not _healthy(qpos, qvel, warnings, watched):
             return t, False
     return t, True
+
+
+@numba.njit(cache=True, inline="always")
+def _fluid_wrench(body, dof, vehicle, t, qvel, qfrc_passive, qfrc_actuator, qfrc_bias, qfrc_applied, xmat, xpos, fp,
+                  kind, cparams, table, scratch):
+    """Step 2–3 of the split for one vehicle (``substeps``): its qfrc_applied."""
+    M_RB, M_A, M_A_M_inv, D_L, D_Q, B, r_g, r_b = fp
+    nu, f, nu_c, h, g = scratch[0:6], scratch[6:12], scratch[12:18], scratch[18:24], scratch[24:30]
+    pos, v_c, down, work = scratch[30:33], scratch[33:36], scratch[36:39], scratch[39:51]
+    R = xmat[body].reshape((3, 3))  # world (z-up) ← body (FLU)
+    for i in range(3):
+        nu[i] = R[0, i] * qvel[dof] + R[1, i] * qvel[dof + 1] + R[2, i] * qvel[dof + 2]
+        nu[3 + i] = qvel[dof + 3 + i]
+    for i in range(6):
+        f[i] = qfrc_passive[dof + i] + qfrc_actuator[dof + i] - qfrc_bias[dof + i]
+    f0, f1, f2 = f[0], f[1], f[2]
+    for i in range(3):
+        f[i] = R[0, i] * f0 + R[1, i] * f1 + R[2, i] * f2
+    # The current at the NED position, into body axes (z-up world = FLIP NED).
+    pos[0], pos[1], pos[2] = xpos[body, 0], -xpos[body, 1], -xpos[body, 2]
+    current_at(kind, cparams, table, t, vehicle, pos, v_c)
+    c0, c1, c2 = v_c[0], -v_c[1], -v_c[2]
+    for i in range(3):
+        nu_c[i] = R[0, i] * c0 + R[1, i] * c1 + R[2, i] * c2
+        nu_c[3 + i] = 0.0
+    # F_rb = F_b − M_RB [ω × v ; 0]
+    a0 = nu[4] * nu[2] - nu[5] * nu[1]
+    a1 = nu[5] * nu[0] - nu[3] * nu[2]
+    a2 = nu[3] * nu[1] - nu[4] * nu[0]
+    for i in range(6):
+        f[i] -= M_RB[i, 0] * a0 + M_RB[i, 1] * a1 + M_RB[i, 2] * a2
+    # h₀ = −C_A(ν_r)ν_r − D(ν_r)ν_r + M_A ν̇_c − g_B(η), buoyancy only (MuJoCo applies the weight).
+    fluid_force(nu, nu_c, M_A, D_L, D_Q, h, work)
+    for i in range(3):
+        down[i] = -R[2, i]
+    restoring(down, 0.0, B, r_g, r_b, g)
+    for i in range(6):
+        h[i] -= g[i]
+        f[i] += h[i]
+    # h = h₀ − M_A M⁻¹ (F_rb + h₀)
+    for i in range(6):
+        s = 0.0
+        for j in range(6):
+            s += M_A_M_inv[i, j] * f[j]
+        g[i] = h[i] - s
+    for i in range(3):
+        qfrc_applied[dof + i] = R[i, 0] * g[0] + R[i, 1] * g[1] + R[i, 2] * g[2]
+        qfrc_applied[dof + 3 + i] = g[3 + i]
 
 
 @numba.njit(cache=True, inline="always")
@@ -154,32 +164,63 @@ def _healthy(qpos, qvel, warnings, watched):
     return True
 
 
-class MujocoEngine:
-    """One vehicle in MuJoCo with Fossen hydrodynamics: a
-    ``twin.engines.base.Engine`` with n = 1.
+@numba.njit(cache=True)
+def _fleet_state(qpos, qvel, qadr, dofs, eta, nu, R):
+    for v in range(qadr.size):
+        fossen_state_from_mujoco(qpos[qadr[v]:qadr[v] + 7], qvel[dofs[v]:dofs[v] + 6], eta[v], nu[v], R[v])
 
-    ``set_thrust(f)`` sets the six thruster forces (N, the actuators' ctrl);
-    ``step(n)`` advances n physics steps of ``dt`` (``model.opt.timestep``,
-    set from ``dt`` if given); ``eta``, ``nu`` (1, 6) read the state in
-    Fossen's frames.
+
+def _fleet_indices(model: mujoco.MjModel, vehicle: Vehicle, n: int):
+    """Per vehicle i of the model (its names prefixed ``fleet_prefix(i)``):
+    body ids (n,), free-joint qpos and dof addresses (n,), and the ctrl
+    index of each of its thrusters in ``vehicle.thruster_names`` order (n, 6)."""
+    bodies, qadr, dofs, ctrl = [], [], [], []
+    for i in range(n):
+        prefix = fleet_prefix(i)
+        try:
+            b = model.body(prefix + VEHICLE_BODY).id
+            ctrl.append([model.actuator(prefix + name).id for name in vehicle.thruster_names])
+        except KeyError:
+            raise ModelError(f"the model has no vehicle {i} ({prefix + VEHICLE_BODY!r} and its thrusters); "
+                             f"build it with twin.vehicle.fleet_model(path, {n})") from None
+        j = model.body_jntadr[b]
+        if model.body_jntnum[b] != 1 or model.jnt_type[j] != mujoco.mjtJoint.mjJNT_FREE:
+            raise ModelError(f"body {prefix + VEHICLE_BODY!r} must have exactly one free joint")
+        bodies.append(b)
+        qadr.append(model.jnt_qposadr[j])
+        dofs.append(model.jnt_dofadr[j])
+    return (np.array(bodies, dtype=np.int64), np.array(qadr, dtype=np.int64), np.array(dofs, dtype=np.int64),
+            np.array(ctrl, dtype=np.int64))
+
+
+class MujocoEngine:
+    """n vehicles in MuJoCo with Fossen hydrodynamics: a
+    ``twin.engines.base.Engine``. One vehicle in the model (n = 1), or a
+    fleet model of n copies (``twin.vehicle.fleet_model``: vehicle i's
+    names carry ``fleet_prefix(i)``) stepped in one MuJoCo call.
+
+    ``set_thrust(f)`` sets the thruster forces (n, 6) (N, the actuators'
+    ctrl); ``step(k)`` advances k physics steps of ``dt``
+    (``model.opt.timestep``, set from ``dt`` if given); ``state()``,
+    ``eta``, ``nu`` (n, 6) read the state in Fossen's frames. A batch
+    current (``twin.current.BatchUniformCurrent``) gives vehicle i row i.
     """
 
     name = "mujoco"
-    n = 1
 
     def __init__(self, model: mujoco.MjModel, vehicle: Vehicle | None = None, current: CurrentField | None = None,
-                 dt: float | None = None):
+                 dt: float | None = None, n: int = 1):
         if model.opt.integrator not in (mujoco.mjtIntegrator.mjINT_EULER, mujoco.mjtIntegrator.mjINT_IMPLICITFAST, mujoco.mjtIntegrator.mjINT_IMPLICIT):
             raise ModelError("the MuJoCo twin needs integrator Euler, implicit or implicitfast (RK4 cannot be split by mj_step1/mj_step2)")
         self.model = model
         self.vehicle = vehicle if vehicle is not None else Vehicle.from_model(model)
         self.current = current if current is not None else UniformCurrent()
+        self.n = int(n)
         if dt is not None:
             model.opt.timestep = dt
         self.data = mujoco.MjData(model)
         self.dt = float(model.opt.timestep)
         v = self.vehicle
-        self._bid = v.body_id
         # The fluid wrench is computed in MuJoCo's FLU body frame (see substeps).
         flip6 = np.kron(np.eye(2), FLIP)
         M_inv = np.linalg.inv(flip6 @ v.M @ flip6)
@@ -190,27 +231,24 @@ class MujocoEngine:
 
         self._fp = (np.ascontiguousarray(flip6 @ v.M_RB @ flip6), M_A, np.ascontiguousarray(M_A @ M_inv),
                     vec(v.D_L, 6), vec(v.D_Q, 6), float(v.B), vec(FLIP @ v.r_g, 3), vec(FLIP @ v.r_b, 3))
-        qadr = model.jnt_qposadr[model.body_jntadr[self._bid]]
-        dadr = int(model.jnt_dofadr[model.body_jntadr[self._bid]])
-        self._dof = dadr
-        self._qs = slice(qadr, qadr + 7)
-        self._ds = slice(dadr, dadr + 6)
+        self._bodies, self._qadr, self._dofs, self._ctrl = _fleet_indices(model, v, self.n)
         d = self.data
         self._views = (d.qpos, d.qvel, d.qfrc_passive, d.qfrc_actuator, d.qfrc_bias, d.qfrc_applied, d.xmat, d.xpos,
                        d.warning.number, _INSTABILITY_WARNINGS)
         self._scratch = np.zeros(SUBSTEP_SCRATCH)
-        self._qpos, self._qvel = d.qpos[self._qs], d.qvel[self._ds]  # views
         self._m_address, self._d_address = model._address, d._address
         self.reset()
 
     # --- state -------------------------------------------------------------
     def reset(self, eta=None, nu=None, t: float = 0.0) -> None:
+        """η, ν (n, 6) or (6,) for every vehicle (zeros if None), at time t (s)."""
         mujoco.mj_resetData(self.model, self.data)
-        eta = np.zeros(6) if eta is None else np.asarray(eta, dtype=float).reshape(6)
-        nu = np.zeros(6) if nu is None else np.asarray(nu, dtype=float).reshape(6)
-        qpos = mujoco_qpos_from_eta(eta)
-        self.data.qpos[self._qs] = qpos
-        self.data.qvel[self._ds] = mujoco_qvel_from_nu(qpos, nu)
+        eta = np.broadcast_to(np.zeros(6) if eta is None else np.asarray(eta, dtype=float), (self.n, 6))
+        nu = np.broadcast_to(np.zeros(6) if nu is None else np.asarray(nu, dtype=float), (self.n, 6))
+        for i in range(self.n):
+            qpos = mujoco_qpos_from_eta(eta[i])
+            self.data.qpos[self._qadr[i]:self._qadr[i] + 7] = qpos
+            self.data.qvel[self._dofs[i]:self._dofs[i] + 6] = mujoco_qvel_from_nu(qpos, nu[i])
         self.data.time = t
         mujoco.mj_forward(self.model, self.data)
 
@@ -220,24 +258,24 @@ class MujocoEngine:
 
     @property
     def eta(self) -> np.ndarray:
-        return eta_from_mujoco_qpos(self.data.qpos[self._qs])[None]
+        return self.state()[0]
 
     @property
     def nu(self) -> np.ndarray:
-        return nu_from_mujoco(self.data.qpos[self._qs], self.data.qvel[self._ds])[None]
+        return self.state()[1]
 
     def state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(η, ν, R) in Fossen's frames in one compiled pass
-        (``fossen_state_from_mujoco``), (1, 6), (1, 6) and (1, 3, 3), R = J1
-        (NED←FRD) — what ``eta`` and ``nu`` give. From qpos (``xmat`` lags
-        it by a step: it is computed before ``mj_step2`` integrates)."""
-        eta, nu, R = np.empty((1, 6)), np.empty((1, 6)), np.empty((1, 3, 3))
-        fossen_state_from_mujoco(self._qpos, self._qvel, eta[0], nu[0], R[0])
+        (``fossen_state_from_mujoco`` per vehicle), (n, 6), (n, 6) and
+        (n, 3, 3), R = J1 (NED←FRD). From qpos (``xmat`` lags it by a step:
+        it is computed before ``mj_step2`` integrates)."""
+        eta, nu, R = np.empty((self.n, 6)), np.empty((self.n, 6)), np.empty((self.n, 3, 3))
+        _fleet_state(self.data.qpos, self.data.qvel, self._qadr, self._dofs, eta, nu, R)
         return eta, nu, R
 
     def set_thrust(self, thrust_N) -> None:
-        """Thruster forces (6,) or (1, 6), N."""
-        self.data.ctrl[:] = np.asarray(thrust_N, dtype=float).reshape(-1)
+        """Thruster forces (n, 6) (or (6,) with n = 1), N."""
+        self.data.ctrl[self._ctrl] = np.asarray(thrust_N, dtype=float).reshape(self._ctrl.shape)
 
     # --- physics -------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -246,8 +284,8 @@ class MujocoEngine:
         time and the state)."""
         d = self.data
         t = d.time
-        _, healthy = substeps(self._m_address, self._d_address, int(n), t, self.dt, self._bid, self._dof, *self._views,
-                              self._fp, *self.current.compiled(t + (n + 1) * self.dt), self._scratch)
+        _, healthy = substeps(self._m_address, self._d_address, int(n), t, self.dt, self._bodies, self._dofs,
+                              *self._views, self._fp, *self.current.compiled(t + (n + 1) * self.dt), self._scratch)
         if not healthy:
             raise DivergenceError(
                 f"MuJoCo twin diverged at t = {d.time:.3f} s (qpos {np.round(d.qpos, 3).tolist()}, "
