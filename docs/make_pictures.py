@@ -1,21 +1,41 @@
-"""Regenerate the vehicle picture the README shows: the MuJoCo twin's vehicle
-(mjcf/scene.xml) rendered offscreen with ``mujoco.Renderer``, into
-docs/figures/vehicle.png.
+"""Regenerate the README's pictures, docs/figures/vehicle.png and docs/figures/recording.png.
 
-    python docs/make_pictures.py [--out PATH] [--width W] [--height H] [--no-axes]
+* ``vehicle.png``: the MuJoCo twin's vehicle (mjcf/scene.xml) at rest (qpos0:
+  body FLU = world, z up) seen from above, ahead and a little to port, so that
+  all six thrusters show; an orange arrow on each thruster is its thrust axis
+  (the direction a positive command pushes the vehicle), labelled F1–F6 as in
+  the allocation matrix. Rendered offscreen with ``mujoco.Renderer``: no
+  display needed (``MUJOCO_GL=egl`` is the default set here; ``osmesa`` also
+  works where libOSMesa is installed).
+* ``recording.png``: the Rerun viewer (the ``rerun`` binary of the installed
+  rerun-sdk) opening a fresh recording of ``twin run obstacles`` (written to
+  out/pictures/obstacles.rrd), untouched, with no saved viewer state, on a
+  1600×900 virtual X display; the screenshot is taken as soon as the recording
+  has rendered (it plays as it opens, so at sim_time ≈ 1 s). Needs Xvfb and
+  Mesa's software Vulkan (Debian: ``apt-get install xvfb mesa-vulkan-drivers``);
+  without Xvfb or ``rerun`` it is skipped with a one-line note and the vehicle
+  picture is still made. Xvfb and the viewer are stopped before the script ends.
 
-The picture is the vehicle at rest (qpos0: body FLU = world, z up) seen from
-above, ahead and a little to port, so that all six thrusters show; an orange arrow on each
-thruster is its thrust axis (the direction a positive command pushes the
-vehicle), labelled F1–F6 as in the allocation matrix. Offscreen OpenGL needs
-no display: ``MUJOCO_GL=egl`` is the default set here (``osmesa`` also works
-where libOSMesa is installed).
+    python docs/make_pictures.py [--only vehicle|recording] [--out DIR] [--width W] [--height H] [--no-axes]
+                                 [--timeout S]
+
+About 10–15 s (the recording ~4 s, the viewer ~5 s, on two busy cores).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import re
+import select
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
 from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -26,7 +46,9 @@ from PIL import Image  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENE = ROOT / "mjcf" / "scene.xml"
-OUT = ROOT / "docs" / "figures" / "vehicle.png"
+FIGURES = ROOT / "docs" / "figures"
+OUT = FIGURES / "vehicle.png"
+WORK = ROOT / "out" / "pictures"  # the recording, the viewer's log and its throw-away state
 
 # Free camera: look-at point (world, m), distance (m), azimuth and elevation
 # (deg; MuJoCo's convention: azimuth about world z, 180 = looking aft from
@@ -93,14 +115,209 @@ def render_vehicle(path: str | Path = OUT, width: int = 1280, height: int = 960,
     return path
 
 
+# The viewer's window (pixels; scale factor 1 under Xvfb). The X screen is
+# taller than the window so that the pointer, which starts at the screen's
+# centre, is off the window and hovers over nothing.
+WINDOW = (1600, 900)
+SCREEN = (WINDOW[0], 2 * WINDOW[1] + 20)
+POLL_S = 0.5
+# The recording plays (1x) from sim_time 0 as it opens, so two screenshots are
+# never identical: "rendered" is one that has content (≥ MIN_COLOURS distinct
+# colours: the empty viewer has ~1000, the loaded recording ~18000) and differs
+# from the one before by less than SETTLED_FRACTION of its pixels (loading
+# changes far more, playback ~4 % per half second) in distinct-colour count and
+# in pixels, SETTLED_PAIRS times in a row.
+MIN_COLOURS = 5000
+SETTLED_FRACTION = 0.05
+SETTLED_PAIRS = 2
+
+
+def _rerun_binary() -> str | None:
+    """The viewer binary of the installed rerun-sdk (rerun_cli's, not the
+    ``rerun`` console script that wraps it in a Python process), else ``rerun``
+    on PATH."""
+    try:
+        import rerun_cli
+    except ImportError:
+        rerun_cli = None
+    if rerun_cli is not None:
+        binary = Path(rerun_cli.__file__).parent / "rerun"
+        if binary.is_file() and os.access(binary, os.X_OK):
+            return str(binary)
+    return shutil.which("rerun")
+
+
+def recording_tools() -> tuple[str, str] | str:
+    """(Xvfb, rerun) executables, or a one-line reason why the recording picture cannot be made."""
+    xvfb, rerun = shutil.which("Xvfb"), _rerun_binary()
+    if xvfb is None:
+        return "Xvfb not found (apt-get install xvfb mesa-vulkan-drivers)"
+    if rerun is None:
+        return "no rerun binary (pip install rerun-sdk)"
+    return xvfb, rerun
+
+
+def record_obstacles(rrd: Path) -> Path:
+    """Write a fresh recording of ``twin run obstacles`` to ``rrd`` (through the CLI, as a user makes it)."""
+    rrd.parent.mkdir(parents=True, exist_ok=True)
+    proc = subprocess.run([sys.executable, "-m", "twin.cli", "run", "obstacles", "--out", str(rrd)], cwd=ROOT,
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"twin run obstacles failed ({proc.returncode}): {proc.stderr.strip()[-2000:]}")
+    return rrd
+
+
+def _signal(proc: subprocess.Popen, sig: int, group: bool) -> None:
+    try:
+        if group:
+            os.killpg(proc.pid, sig)
+        else:
+            proc.send_signal(sig)
+    except ProcessLookupError:
+        pass
+
+
+def _stop(proc: subprocess.Popen, group: bool = False) -> None:
+    """SIGTERM ``proc`` (its whole process group if ``group``), SIGKILL after 5 s, and reap it."""
+    if proc.poll() is None:
+        _signal(proc, signal.SIGTERM, group)
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            _signal(proc, signal.SIGKILL, group)
+    proc.wait()
+
+
+def _start_xvfb(xvfb: str, timeout_s: float = 20.0) -> tuple[subprocess.Popen, str]:
+    """Start Xvfb on a free display (it picks one: ``-displayfd``); return it and ``":N"``."""
+    read_fd, write_fd = os.pipe()
+    # No Composite: with it the viewer gets a 32-bit (ARGB) window that Xvfb
+    # redirects offscreen, and a screenshot of the screen is black.
+    proc = subprocess.Popen([xvfb, "-displayfd", str(write_fd), "-screen", "0", f"{SCREEN[0]}x{SCREEN[1]}x24",
+                             "-nolisten", "tcp", "-nocursor", "-extension", "Composite"],
+                            pass_fds=(write_fd,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    os.close(write_fd)
+    number = b""
+    deadline = time.monotonic() + timeout_s
+    try:
+        while not number.endswith(b"\n") and time.monotonic() < deadline and proc.poll() is None:
+            if select.select([read_fd], [], [], 0.2)[0]:
+                chunk = os.read(read_fd, 16)
+                if not chunk:
+                    break
+                number += chunk
+        if not number.strip():
+            raise RuntimeError(f"Xvfb did not start within {timeout_s:.0f} s")
+    except BaseException:
+        _stop(proc)
+        raise
+    finally:
+        os.close(read_fd)
+    return proc, f":{number.decode().strip()}"
+
+
+def _grab(display: str) -> np.ndarray | None:
+    """The viewer's window (the top-left WINDOW of the screen) as an RGB array, None if X refuses."""
+    from PIL import ImageGrab
+
+    try:
+        shot = ImageGrab.grab(xdisplay=display)
+    except OSError:
+        return None
+    return np.asarray(shot.convert("RGB").crop((0, 0, *WINDOW)))
+
+
+def _colours(pixels: np.ndarray) -> int:
+    packed = (pixels[..., 0].astype(np.uint32) << 16) | (pixels[..., 1].astype(np.uint32) << 8) | pixels[..., 2]
+    return len(np.unique(packed))
+
+
+def screenshot_recording(rrd: Path, path: str | Path, xvfb: str, rerun: str, timeout_s: float = 90.0) -> Path:
+    """Open ``rrd`` in the Rerun viewer under Xvfb, untouched, and write a PNG of
+    its window once rendered (see SETTLED_FRACTION) to ``path``; the viewer and
+    Xvfb are stopped and reaped whatever happens. Returns the path written."""
+    WORK.mkdir(parents=True, exist_ok=True)
+    path = Path(path)
+    log = WORK / "rerun.log"
+    with tempfile.TemporaryDirectory(prefix="viewer-state-", dir=WORK) as state:
+        display_proc, display = _start_xvfb(xvfb)
+        viewer = None
+        try:
+            env = {**os.environ, "DISPLAY": display,
+                   # A viewer as a new user first opens it: no state saved by an earlier session.
+                   "XDG_DATA_HOME": state, "XDG_CONFIG_HOME": state, "XDG_CACHE_HOME": state,
+                   "XDG_RUNTIME_DIR": state,
+                   # No toasts about this machine (software rasteriser, Docker) over the plots.
+                   "RUST_LOG": "error"}
+            env.pop("WAYLAND_DISPLAY", None)
+            # Its analytics off (a fresh config would otherwise greet a first session on every run).
+            config = Path(state) / "rerun" / "analytics.json"
+            config.parent.mkdir()
+            config.write_text(json.dumps({"analytics_enabled": False, "analytics_id": uuid.uuid4().hex, "metadata": {},
+                                          "config_file_path": str(config),
+                                          "data_dir_path": str(Path(state) / "rerun" / "analytics")}))
+            with open(log, "w") as out:
+                viewer = subprocess.Popen([rerun, "--port", "auto", "--window-size", f"{WINDOW[0]}x{WINDOW[1]}",
+                                           str(rrd.resolve())], cwd=WORK, env=env, stdin=subprocess.DEVNULL,
+                                          stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+            previous, settled, shot = None, 0, None
+            deadline = time.monotonic() + timeout_s
+            while time.monotonic() < deadline:
+                time.sleep(POLL_S)
+                if viewer.poll() is not None:
+                    tail = re.sub(r"\x1b\[[0-9;]*m", "", log.read_text(errors="replace")).strip().splitlines()[-2:]
+                    raise RuntimeError(f"the Rerun viewer exited ({viewer.returncode}): " + " | ".join(tail))
+                shot = _grab(display)
+                if shot is None:
+                    continue
+                colours = _colours(shot)
+                if previous is not None and colours >= MIN_COLOURS:
+                    changed = float((shot != previous[0]).any(axis=2).mean())
+                    grown = abs(colours - previous[1]) / colours
+                    settled = settled + 1 if changed < SETTLED_FRACTION and grown < SETTLED_FRACTION else 0
+                    if settled >= SETTLED_PAIRS:
+                        break
+                else:
+                    settled = 0
+                previous = (shot, colours)
+            else:
+                if shot is not None:
+                    Image.fromarray(shot).save(WORK / "recording-unsettled.png")
+                raise RuntimeError(f"the Rerun viewer had not rendered the recording after {timeout_s:.0f} s "
+                                   f"(last screenshot: {(WORK / 'recording-unsettled.png').relative_to(ROOT)})")
+        finally:
+            if viewer is not None:
+                _stop(viewer, group=True)
+            _stop(display_proc)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(shot).save(path, optimize=True)
+    return path
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=OUT, help="PNG to write (default docs/figures/vehicle.png)")
-    ap.add_argument("--width", type=int, default=1280)
-    ap.add_argument("--height", type=int, default=960)
+    ap.add_argument("--only", choices=("vehicle", "recording"), help="make only this picture")
+    ap.add_argument("--out", type=Path, default=FIGURES, help="directory for the PNGs (default docs/figures)")
+    ap.add_argument("--width", type=int, default=1280, help="of the vehicle picture (pixels)")
+    ap.add_argument("--height", type=int, default=960, help="of the vehicle picture (pixels)")
     ap.add_argument("--no-axes", action="store_true", help="leave out the thrust-axis arrows and labels")
+    ap.add_argument("--timeout", type=float, default=90.0, help="for the viewer to render the recording (s)")
     args = ap.parse_args()
-    print(render_vehicle(args.out, args.width, args.height, axes=not args.no_axes))
+    status = 0
+    if args.only in (None, "vehicle"):
+        print(render_vehicle(args.out / "vehicle.png", args.width, args.height, axes=not args.no_axes))
+    if args.only in (None, "recording"):
+        tools = recording_tools()
+        try:
+            if isinstance(tools, str):
+                raise RuntimeError(tools)
+            rrd = record_obstacles(WORK / "obstacles.rrd")
+            print(screenshot_recording(rrd, args.out / "recording.png", *tools, timeout_s=args.timeout))
+        except RuntimeError as exc:
+            print(f"recording.png not made: {exc}", file=sys.stderr)
+            status = 1 if args.only == "recording" or not isinstance(tools, str) else 0
+    sys.exit(status)
 
 
 if __name__ == "__main__":
