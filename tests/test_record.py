@@ -498,6 +498,25 @@ def test_the_recording_opens_on_simulated_time():
 
     bp = blueprint("world/auv")
     assert bp.time_panel.timeline == "sim_time"
+    # ... at its latest step: the whole story of a file, the newest step of a stream.
+    assert str(bp.time_panel.play_state).lower().endswith("following")
+
+
+def test_the_time_series_span_the_whole_recording_and_the_scene_hides_thruster_labels():
+    from twin.record import blueprint
+
+    bp = blueprint("world/auv", np.array([[0.0, 0.0, 1.0], [100.0, 100.0, 3.0]]))
+    series = bp.root_container.contents[1]
+    error = series.contents[0]
+    view_range = error.properties["TimeAxis"].view_range.as_arrow_array()
+    for side in ("start", "end"):  # each boundary a union; its arm names the kind
+        boundary = view_range.field(side)
+        code = boundary.type_codes[0].as_py()
+        assert boundary.type.field(list(boundary.type.type_codes).index(code)).name == "Infinite", side
+    _, scene, follow = the_3d_views(bp)
+    scene_contents = str(scene.contents)
+    assert "- /world/auv/mjcf/thrusters" in scene_contents and "- /world/auv/mjcf/thrust" in scene_contents
+    assert "mjcf/thrusters" not in str(follow.contents)  # the follow view shows the fault marks
 
 
 # ------------------------------------------------------- opening on the story

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 import rerun.blueprint as rrb
+from rerun.encodings import TimeRange
 
 ELEVATION_RAD = np.radians(50.0)
 # Eye distance / scene half-diagonal: the scene's bounding sphere spans ±21° from the eye,
@@ -25,7 +26,10 @@ UP_NED = (0.0, 0.0, -1.0)
 
 
 def _series_view(name: str, *contents: str) -> rrb.TimeSeriesView:
-    return rrb.TimeSeriesView(name=name, origin="/", contents=list(contents))
+    """A time series view whose x axis spans the whole recording (not a window around the cursor)."""
+    whole = TimeRange(start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
+    return rrb.TimeSeriesView(name=name, origin="/", contents=list(contents),
+                              axis_x=rrb.archetypes.TimeAxis(view_range=whole))
 
 
 def scene_eye(bounds) -> rrb.EyeControls3D:
@@ -59,8 +63,10 @@ def blueprint(body_entity: str, bounds=None, start_eta=None, track_entity: str |
     bounds of its own that moves with the vehicle, such as
     ``VehicleGeometry.follow_entity``; default ``body_entity``). The scene view draws the screen-sized vehicle
     marker and the scene-sized current arrow (``world/current``), the follow
-    view the body-sized current arrow instead. The trail shows every segment
-    up to the time cursor on both timelines.
+    view the body-sized current arrow instead, and the thrusters (their
+    arrows and fault marks). The trail shows every segment up to the time
+    cursor on both timelines; the time series span the whole recording. It
+    opens following: at the recording's latest step.
     """
     trail_range = rrb.VisibleTimeRanges(
         [
@@ -72,7 +78,9 @@ def blueprint(body_entity: str, bounds=None, start_eta=None, track_entity: str |
     scene = rrb.Spatial3DView(
         name="whole path (NED, z down)",
         origin="/world",
-        contents=["/world/**", f"- {body}/current", f"- {body}/follow"],
+        # At this zoom the thrusters' arrows are too short to see and their six labels merge into one.
+        contents=["/world/**", f"- {body}/current", f"- {body}/follow", f"- {body}/mjcf/thrusters",
+                  f"- {body}/mjcf/thrust"],
         overrides={"/world/trail": trail_range},
         eye_controls=None if bounds is None else scene_eye(bounds),
     )
@@ -114,7 +122,8 @@ def blueprint(body_entity: str, bounds=None, start_eta=None, track_entity: str |
     )
     views = rrb.Horizontal(scene, follow, column_shares=[3, 2])
     left = rrb.Vertical(views, rrb.TextLogView(name="events", origin="/events"), row_shares=[3, 1])
-    # The recording opens on simulated time (not the step counter), its
-    # panels collapsed as the other panels are.
-    time_panel = rrb.TimePanel(timeline="sim_time", state="collapsed")
+    # The recording opens on simulated time (not the step counter) at its
+    # latest step ("following": the whole run of a file, the newest step of
+    # a live stream), its panels collapsed as the other panels are.
+    time_panel = rrb.TimePanel(timeline="sim_time", state="collapsed", play_state="following")
     return rrb.Blueprint(rrb.Horizontal(left, series, column_shares=[3, 2]), time_panel, collapse_panels=True)
