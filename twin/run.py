@@ -147,7 +147,7 @@ class ClosedLoop:
                     self.surfacing |= same
                     events.append(Event(t, "surfacing", None, verdict.reason))
         info = self.stack.step(eta, nu, self.k, supply, inflow, self.dt, nu_c)
-        command = np.where(self.surfacing[:, None], 0.0, info.command)
+        command = np.where(self.surfacing[:, None], 0.0, info.command) if self.surfacing.any() else info.command
         out = self.bank.step(t, self.dt, command, inflow)
         if self.healthy is not None:
             self.healthy.step(t, self.dt, command, inflow)

@@ -87,6 +87,13 @@ class ControlStack:
         # What ``stack_step`` takes of the fuzzy controller: means, widths, the grids, the output MFs.
         self._fuzzy_rows = (rows[0], rows[1], f.e_grid, f.e_dot_grid, f.out_grid, rows[2])
         self._no_prev = np.zeros((n, 6))
+        g = self.guidance
+        self._mission = (self.speed, float(path.depth), self.speed_reference == "water", ARRIVAL_RADIUS_M)
+        self._guide_args = (path.geometry, g.lookahead, g.kappa, g.crab, g.done_distance, g.search["ahead"],
+                            g.search["behind"], g.search["jump"])
+        gains = self.autopilot.gains
+        self._pilot_args = (gains._table, float(gains.net_buoyancy), bool(gains.anti_windup))
+        self._plan = self._plan_args = None
 
     def limits(self, supply_V: float):
         """Healthy thrust limits (N) at the supply voltage, cached to 0.05 V."""
@@ -116,18 +123,15 @@ class ControlStack:
         have_prev = ap.setpoint_prev is not None
         if have_prev and ap._fresh is not None:
             raise ParameterError("the control stack does not reset single autopilots; reset the whole stack")
-        s = gd.search
+        if plan is not self._plan:  # the plan's arrays, as the kernel takes them, once per plan
+            self._plan = plan
+            self._plan_args = (plan.B_k, plan.A, plan.A_pinv, plan.E, plan.sqrt_q, plan.rows, plan.free_A,
+                               plan.free_E, plan.free_known, plan.row_of(self.n))
         out = stack_step(
-            eta, nu, np.zeros((self.n, 6)) if nu_c is None else nu_c, supply_V, inflow, float(dt),
-            self.speed, self.path.depth, self.speed_reference == "water",
-            gd.path.geometry, gd.station, gd.e_int, gd.done, gd.lookahead, gd.kappa, gd.crab, gd.done_distance,
-            s["ahead"], s["behind"], s["jump"],
-            *self._fuzzy_rows,
-            ap.gains._table, ap.gains.net_buoyancy, ap.gains.anti_windup, ap.integral,
-            ap.setpoint_prev if have_prev else self._no_prev, have_prev,
-            plan.B_k, plan.A, plan.A_pinv, plan.E, plan.sqrt_q, plan.rows, plan.free_A, plan.free_E,
-            plan.free_known, plan.row_of(self.n), lo, hi, self.allocator.max_iter, *warm,
-            self.params._core, ARRIVAL_RADIUS_M)
+            eta, nu, self._no_prev if nu_c is None else nu_c, supply_V, inflow, float(dt), self._mission,
+            self._guide_args, gd.station, gd.e_int, gd.done, self._fuzzy_rows,
+            self._pilot_args, ap.integral, ap.setpoint_prev if have_prev else self._no_prev, have_prev,
+            self._plan_args, lo, hi, self.allocator.max_iter, warm, self.params._core)
         e, e_dot, chi, d_chi, tau, command, setpoint, done, arrived, status = out
         _raise_for(status, supply_V, "thrust_N")
         ap.setpoint_prev = setpoint
@@ -135,13 +139,18 @@ class ControlStack:
 
 
 @numba.njit(cache=True)
-def stack_step(eta, nu, nu_c, supply_V, inflow, dt, speed, depth, water,
-               geo, station, e_int, done, lookahead, kappa, crab, done_distance, ahead, behind, jump,
-               f_means, f_widths, e_grid, e_dot_grid, y, out_mfs,
-               gains, net_buoyancy, anti_windup, integral, setpoint_prev, have_prev,
-               B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, plan_row, lo, hi, max_iter,
-               warm_f, warm_side, warm, P, arrival_radius):
+def stack_step(eta, nu, nu_c, supply_V, inflow, dt, mission, guide, station, e_int, done, fuzzy, pilot, integral,
+               setpoint_prev, have_prev, plan, lo, hi, max_iter, warm, P):
     """The stack of the module docstring for n vehicles, in one compiled call.
+
+    The constants come in tuples (fewer arguments to pass from Python):
+    mission = (speed m/s, depth m, water: the speed reference is "water",
+    arrival radius m); guide = (path geometry, lookahead, κ, crab, done
+    distance, search ahead, behind, jump); fuzzy = (means, widths, e grid, ė
+    grid, output grid, output MFs); pilot = (gains table, B − W, anti-windup);
+    plan = the allocation plan's (B_k, A, A⁺, E, Q^½, rows, free-set
+    pseudo-inverses A, E, known, plan row per vehicle); warm = (f, working
+    set, warm) of the allocator's stage A.
 
     Guidance (``_guide_vehicles`` on the kept station; station, e_int (Euler
     over dt) and the latched done updated in place) → Δψ = −u of Table 1
@@ -154,6 +163,12 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, speed, depth, water,
     Returns e, ė, ψ_d, Δψ (n,), τ, command, setpoint (n, 6), done (a copy of
     the latched flags), arrived (done within ``arrival_radius`` m of the
     path) (n,) and the command status (0, or ``_check_inputs``' code)."""
+    speed, depth, water, arrival_radius = mission
+    geo, lookahead, kappa, crab, done_distance, ahead, behind, jump = guide
+    f_means, f_widths, e_grid, e_dot_grid, y, out_mfs = fuzzy
+    gains, net_buoyancy, anti_windup = pilot
+    B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, plan_row = plan
+    warm_f, warm_side, warm_flag = warm
     n = eta.shape[0]
     p = np.empty((n, 2))
     v = np.empty((n, 2))
@@ -187,7 +202,7 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, speed, depth, water,
                                             setpoint_prev if have_prev else setpoint)
     integral[:, :] = new_integral
     thrust = _allocate_vehicles(B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, plan_row, tau, lo, hi,
-                                max_iter, warm_f, warm_side, warm)[0]
+                                max_iter, warm_f, warm_side, warm_flag)[0]
     command = np.empty((n, thrust.shape[1]))
     V = np.empty(thrust.shape[1])
     status = 0

@@ -437,6 +437,19 @@ def _vote(judged, chi2, tail, best, typicality, sums, chi2_alarm, min_tail, t_un
     return confirmed[:k]
 
 
+@_njit
+def _monitor_update(P, det, min_speed, forget, clf, sample, window, window_terms, count, held, acc, chi2, typicality,
+                    vote, prototype_code, cls, pending, streak, tail_kept):
+    """``_monitor_step`` then ``_vote`` in one call: clf the classifier's
+    kernel arrays, vote = (chi2_alarm, min_tail, t_unknown, confirm,
+    recover); returns the thrusters confirmed now."""
+    judged, tail, sums, best = _monitor_step(P, det, min_speed, forget, clf[0], clf[1], clf[2], clf[3], clf[4],
+                                             clf[5], sample, window, window_terms, count, held, acc, chi2, typicality)
+    chi2_alarm, min_tail, t_unknown, confirm, recover = vote
+    return _vote(judged, chi2, tail, best, typicality, sums, chi2_alarm, min_tail, t_unknown, prototype_code, confirm,
+                 recover, cls, pending, streak, tail_kept, held, acc)
+
+
 def load_terms(params: ThrusterParams, command, voltage_V, current_A, speed_rps, inflow_mps=0.0,
                expected_speed_rps=None, noise: TelemetryNoise = TelemetryNoise()):
     """Per-sample terms of the classification features (arrays (...)), from
@@ -779,6 +792,12 @@ class DiagnosisEvent:
 
 
 def _vector(x, shape, name):
+    if type(x) is np.ndarray and x.shape == shape and x.dtype == np.float64:
+        return x  # the loop's case, first: no conversion
+    if type(x) is float:
+        out = np.empty(shape)
+        out.fill(x)
+        return out
     x = np.asarray(x, dtype=float)
     if x.shape == shape:
         return x
@@ -867,6 +886,8 @@ class Monitor:
         if unknown:
             raise ParameterError(f"classifier prototypes {', '.join(unknown)} are not fault kinds ({', '.join(FAULT_KINDS)})")
         self._prototype_code = np.array([FAULT_KINDS.index(name) for name in classifier.names], dtype=np.int64)
+        self._vote_args = (float(self.chi2_alarm), int(self.min_tail), float(classifier.t_unknown), int(self.confirm),
+                           int(self.recover))
         self.names = THRUSTER_NAMES[: self.n] if self.n <= len(THRUSTER_NAMES) else tuple(
             f"T{i + 1}" for i in range(self.n)
         )
@@ -946,13 +967,11 @@ class Monitor:
                 n_hat, i_hat = self._rescale(command, volts, _vector(expected_voltage_V, shape, "expected_voltage_V"),
                                              inflow, n_hat, i_hat)
         sample = np.array((speed_rps, n_hat, current_A, i_hat, command, volts, inflow))  # columns W_*
-        judged, tail, tail_sums, best = _monitor_step(
-            self.params._core, self._det, self.min_speed_rps, 1.0 - 1.0 / self.memory, *self._clf, sample,
-            self._window, self._window_terms, self._count, self._held, self._acc, self._chi2, self._typicality)
         events = []
-        for i in _vote(judged, self._chi2, tail, best, self._typicality, tail_sums, self.chi2_alarm, self.min_tail,
-                       self.classifier.t_unknown, self._prototype_code, self.confirm, self.recover, self._class,
-                       self._pending, self._streak, self._tail, self._held, self._acc):
+        for i in _monitor_update(self.params._core, self._det, self.min_speed_rps, 1.0 - 1.0 / self.memory, self._clf,
+                                 sample, self._window, self._window_terms, self._count, self._held, self._acc,
+                                 self._chi2, self._typicality, self._vote_args, self._prototype_code, self._class,
+                                 self._pending, self._streak, self._tail):
             self._confirm(i)
             events.append(DiagnosisEvent(float(t), self.names[i], _kind_of(self._class[i]), float(self._severity[i]),
                                          float(self._typicality[i]), float(self._k[i])))

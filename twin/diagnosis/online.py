@@ -33,6 +33,8 @@ TRAINING_PER_CLASS = 300
 
 def _flat(x, n: int) -> np.ndarray:
     """The (n·6,) values, vehicle by vehicle, of a (6,) or (n, 6) array."""
+    if type(x) is np.ndarray and x.size == 6 * n and x.dtype == np.float64:
+        return x.reshape(-1)
     a = np.asarray(x, dtype=float)
     return a.reshape(-1) if a.size == 6 * n else np.broadcast_to(a, (n, 6)).reshape(-1)
 
