@@ -3,14 +3,17 @@ recording, against bare MuJoCo stepping of the same physics steps, all
 measured in the same run.
 
 For each case: the closed loop without recording (the whole twin: PFCM
-monitor, control stack, thruster bank, hydrodynamics), the same with a
-recording, and the baseline — a Python loop of raw ``mujoco.mj_step`` on the
-same model for as many physics steps as the run took. Printed: wall times,
-real-time factors, the twin's time over the baseline's, the recording's
-cost over the run without it, and the file size. Each ratio is printed from
-wall time and from CPU time (``time.process_time``): on a shared machine the
-other processes' load changes between the measurements, and the CPU time is
-the code's own cost.
+monitor, control stack, thruster bank, hydrodynamics) and the baseline — a
+Python loop of raw ``mujoco.mj_step`` on the same model for as many physics
+steps as the run took — **interleaved**: every 10 simulated seconds (the
+run's progress callback) the baseline steps the physics steps the twin
+stepped since the last call, and its time is taken out of the run's. On a
+shared machine (2 cores here, with other jobs) the load then falls on both
+alike; measured one after the other, the ratio moved by ±15 % from run to
+run. Then the same run with a recording, and its cost over the run without
+(not interleaved: the CPU-time ratio, ``time.process_time``, is the steadier
+one there; it counts the Rerun SDK's encoding threads too). Printed: times,
+real-time factors, the ratios, the file size.
 
     python bench/bench_scenarios.py [sine circle rectangle obstacles]
 
@@ -33,25 +36,32 @@ from twin.scenario import load_scenario
 from twin.vehicle import load_model
 
 
-def timed(f, *args, **kwargs):
-    """f's result, its wall time and its CPU time (s)."""
-    w0, c0 = time.perf_counter(), time.process_time()
-    out = f(*args, **kwargs)
-    return out, time.perf_counter() - w0, time.process_time() - c0
+class InterleavedBaseline:
+    """The ``progress`` callback of ``run_scenario`` that steps a bare copy of
+    the model through the physics steps the run took since its last call,
+    keeping the baseline's wall and CPU time apart from the run's."""
 
+    def __init__(self, model_path: Path, dt: float):
+        self.model = load_model(model_path)
+        self.model.opt.timestep = dt
+        self.data = mujoco.MjData(self.model)
+        self.dt = dt
+        self.t = 0.0
+        self.steps = 0
+        self.wall = self.cpu = 0.0
 
-def bare_mj_step(model_path: Path, dt: float, steps: int) -> None:
-    """``steps`` raw mj_step calls on the model at ``dt``."""
-    m = load_model(model_path)
-    m.opt.timestep = dt
-    d = mujoco.MjData(m)
-    for _ in range(steps):
-        mujoco.mj_step(m, d)
+    def step_to(self, t: float) -> None:
+        w0, c0 = time.perf_counter(), time.process_time()
+        k = int(round((t - self.t) / self.dt))
+        for _ in range(k):
+            mujoco.mj_step(self.model, self.data)
+        self.t += k * self.dt
+        self.steps += k
+        self.wall += time.perf_counter() - w0
+        self.cpu += time.process_time() - c0
 
-
-def record(scenario, out: Path, case: str) -> None:
-    with Recorder(out, model=load_model(scenario.mjcf), recording_id=case) as rec:
-        run_scenario(scenario, recorder=rec)
+    def __call__(self, t, wall, e_mean) -> None:
+        self.step_to(t)
 
 
 def main() -> None:
@@ -65,16 +75,22 @@ def main() -> None:
             scenario = load_scenario(case)
             sim = scenario.simulation
             run_scenario(scenario, time_limit_s=1.0)  # compiled core loaded, PFCM classifier trained
-            r, twin, twin_cpu = timed(run_scenario, scenario)
+            base = InterleavedBaseline(scenario.mjcf, sim.physics_dt_s)
+            w0, c0 = time.perf_counter(), time.process_time()
+            r = run_scenario(scenario, progress=base)
+            base.step_to(r.metrics["sim_time_s"] + sim.control_dt_s)  # the last stretch
+            twin = time.perf_counter() - w0 - base.wall
+            twin_cpu = time.process_time() - c0 - base.cpu
             out = Path(tmp) / f"{case}.rrd"
-            _, rec_wall, rec_cpu = timed(record, scenario, out, case)
+            w0, c0 = time.perf_counter(), time.process_time()
+            with Recorder(out, model=load_model(scenario.mjcf), recording_id=case) as rec:
+                run_scenario(scenario, recorder=rec)
+            rec_wall, rec_cpu = time.perf_counter() - w0, time.process_time() - c0
             m = r.metrics
-            steps = int(round((m["sim_time_s"] + sim.control_dt_s) / sim.physics_dt_s))
-            _, bare, bare_cpu = timed(bare_mj_step, scenario.mjcf, sim.physics_dt_s, steps)
-            print(f"{case:<10s} {m['sim_time_s']:7.0f} {steps:8d} {bare:7.2f} {twin:7.2f} {m['sim_time_s'] / twin:7.0f} "
-                  f"{twin / bare:7.2f} {twin_cpu / bare_cpu:6.2f} {rec_wall:7.2f} {rec_wall / twin:6.2f} "
-                  f"{rec_cpu / twin_cpu:6.2f} {out.stat().st_size / 1e6:8.1f} {m['mean_error_m']:10.3f} "
-                  f"{str(m['completed']):>5s}")
+            print(f"{case:<10s} {m['sim_time_s']:7.0f} {base.steps:8d} {base.wall:7.2f} {twin:7.2f} "
+                  f"{m['sim_time_s'] / twin:7.0f} {twin / base.wall:7.2f} {twin_cpu / base.cpu:6.2f} {rec_wall:7.2f} "
+                  f"{rec_wall / twin:6.2f} {rec_cpu / twin_cpu:6.2f} {out.stat().st_size / 1e6:8.1f} "
+                  f"{m['mean_error_m']:10.3f} {str(m['completed']):>5s}")
 
 
 if __name__ == "__main__":

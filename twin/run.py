@@ -201,6 +201,7 @@ def run_scenario(scenario, *, engine: str | None = None, recorder=None, time_lim
     completed = surfaced = False
     t0 = wallclock.perf_counter()
     next_progress = 10.0
+    e_abs_sum = 0.0  # Σ|e| so far, for the progress line's mean
 
     def emit(ev: Event):
         logged.append(ev)
@@ -237,10 +238,11 @@ def run_scenario(scenario, *, engine: str | None = None, recorder=None, time_lim
                 emit(Event(t, "time_limit", None, f"time limit {limit:g} s reached"))
                 break
             loop.advance()
-            if progress is not None and loop.time >= next_progress:
-                next_progress += 10.0
-                e_abs = np.abs(np.asarray(series["cross_track_error_m"]))
-                progress(loop.time, wallclock.perf_counter() - t0, float(e_abs.mean()))
+            if progress is not None:
+                e_abs_sum += abs(float(info.e[0]))
+                if loop.time >= next_progress:
+                    next_progress += 10.0
+                    progress(loop.time, wallclock.perf_counter() - t0, e_abs_sum / len(times))
     except BaseException as exc:
         # Ctrl-C, a divergence, any failure: hand what was simulated to the caller.
         result = _build_result(scenario, loop, times, series, logged, t0, completed, surfaced)
