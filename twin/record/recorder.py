@@ -64,7 +64,7 @@ class Recorder:
         model,
         recording_id: str,
         application_id: str = "twin",
-        flush_every: int = 500,
+        flush_every: int = 2000,
         thruster_names=THRUSTER_NAMES,
         force_scale: float = 0.01,
         current_scale: float = 10.0,
