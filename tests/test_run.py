@@ -283,3 +283,22 @@ def test_pfcm_monitor_in_a_mujoco_fleet_diagnoses_every_vehicle():
         loop.control()
         loop.advance()
     assert np.all(loop.k[:, 4] < 0.9) and np.all(loop.k[:, [0, 1, 2, 3, 5]] == 1.0)
+
+
+def test_each_vehicle_of_a_batch_gets_the_thrust_limits_of_its_own_battery():
+    # A batch must not share one vehicle's (or the mean) supply voltage:
+    # each row is the healthy bollard thrust at that vehicle's own voltage.
+    from twin.control.stack import ControlStack
+    from twin.thruster import ThrusterParams, thrust_limits
+    from twin.vehicle import load_vehicle
+
+    model, vehicle = load_vehicle(load_scenario("sine").mjcf)
+    params = ThrusterParams.from_model(model)
+    path, _ = load_scenario("sine").path.build()
+    stack = ControlStack(vehicle, params, path, 0.15, 3)
+    lo, hi = stack.limit_rows(np.array([12.0, 16.0, 12.0]))
+    for i, volts in enumerate((12.0, 16.0, 12.0)):
+        t_min, t_max = thrust_limits(params, volts)
+        np.testing.assert_allclose(lo[i], t_min, rtol=1e-12)
+        np.testing.assert_allclose(hi[i], t_max, rtol=1e-12)
+    assert hi[1, 0] > hi[0, 0] * 1.3  # 16 V against 12 V: the limits differ

@@ -79,8 +79,8 @@ class ControlStack:
         self.guidance = LosGuidance(path, n, station0=station0, ahead=10.0)
         self.autopilot = Autopilot(gains_from_vehicle(vehicle), n)
         self.allocator = Allocator(vehicle.allocation_matrix)
-        self._limits_V = None
-        self._limits = None
+        self._limits = {}  # rounded supply voltage → (lo, hi), each (6,)
+        self._rows_key = self._rows = None  # the vehicles' voltage bins → their limit rows
         self.requirements = MissionRequirements.from_vehicle(vehicle)
         f = self.fuzzy
         rows = (f._means, f._widths, f._out_mfs) if self.fuzzy_means is None else f._batch_rows(self.fuzzy_means)
@@ -96,14 +96,23 @@ class ControlStack:
         self._plan = self._plan_args = None
 
     def limits(self, supply_V: float):
-        """Healthy thrust limits (N) at the supply voltage, cached to 0.05 V."""
+        """Healthy thrust limits (N), each (6,), at one supply voltage, cached to 0.05 V."""
         key = round(float(supply_V) * 20) / 20
-        if key != self._limits_V:
-            self._limits_V = key
+        if key not in self._limits:
             lo, hi = thrust_limits(self.params, key)
-            self._limits = (np.full(6, float(lo)), np.full(6, float(hi)))
-            self._limit_rows = (self._limits[0][None], self._limits[1][None])  # (1, 6), as the allocator takes them
-        return self._limits
+            self._limits[key] = (np.full(6, float(lo)), np.full(6, float(hi)))
+        return self._limits[key]
+
+    def limit_rows(self, supply_V: np.ndarray):
+        """Each vehicle's healthy thrust limits at its own supply voltage (n,):
+        lo, hi (n, 6) N (``limits``; the last rows are kept while the
+        voltages stay in their 0.05 V bins)."""
+        keys = np.round(supply_V * 20)
+        if self._rows_key is None or not np.array_equal(keys, self._rows_key):
+            pairs = [self.limits(k / 20) for k in keys]
+            self._rows = (np.array([lo for lo, _ in pairs]), np.array([hi for _, hi in pairs]))
+            self._rows_key = keys
+        return self._rows
 
     def capability(self, k_row: np.ndarray, supply_V: float):
         lo, hi = self.limits(supply_V)
@@ -118,8 +127,7 @@ class ControlStack:
         gd, ap = self.guidance, self.autopilot
         plan = self.allocator.plan_for(k, check=False)
         warm = self.allocator.warm_start(plan, self.n)
-        self.limits(float(supply_V.sum() / supply_V.size))
-        lo, hi = self._limit_rows
+        lo, hi = self.limit_rows(supply_V)
         have_prev = ap.setpoint_prev is not None
         if have_prev and ap._fresh is not None:
             raise ParameterError("the control stack does not reset single autopilots; reset the whole stack")
