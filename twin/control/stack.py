@@ -107,9 +107,9 @@ class ControlStack:
         """Each vehicle's healthy thrust limits at its own supply voltage (n,):
         lo, hi (n, 6) N (``limits``; the last rows are kept while the
         voltages stay in their 0.05 V bins)."""
-        keys = np.round(supply_V * 20)
-        if self._rows_key is None or not np.array_equal(keys, self._rows_key):
-            pairs = [self.limits(k / 20) for k in keys]
+        keys = round(float(supply_V[0]) * 20) if supply_V.size == 1 else tuple(np.round(supply_V * 20))
+        if keys != self._rows_key:
+            pairs = [self.limits(k / 20) for k in np.atleast_1d(keys)]
             self._rows = (np.array([lo for lo, _ in pairs]), np.array([hi for _, hi in pairs]))
             self._rows_key = keys
         return self._rows
