@@ -21,9 +21,9 @@ def register(sub) -> None:
     p.add_argument("--max-current", type=float, dest="max_current",
                    help="the adversary's largest current speed, m/s (default: the scenario's [current] max_speed_mps);"
                         " its smallest becomes 0")
-    p.add_argument("--budget", choices=("quick", "standard", "thorough"), default="standard",
+    p.add_argument("--budget", choices=tuple(BUDGETS), default="standard",
                    help="swarm sizes and generations (quick: a smoke run; standard: the default;"
-                        " thorough: larger swarms, twice the outer iterations, a recheck)")
+                        " thorough: larger swarms, twice the outer iterations, a recheck; exhaustive: larger still)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=run)
 
@@ -34,6 +34,8 @@ BUDGETS = {
     "standard": {},
     "thorough": dict(n_x=16, n_y=4, n_m1=3, n_m2=1, n_m3=4, archive_size=4, n_response=4, response_generations=2,
                      final_generations=3, max_rechecks=1),
+    "exhaustive": dict(n_x=24, n_y=4, n_m1=3, n_m2=1, n_m3=6, archive_size=4, n_response=4, response_generations=2,
+                       final_generations=3, max_rechecks=2),
 }
 
 
