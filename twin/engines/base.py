@@ -1,7 +1,7 @@
 """The engine interface the closed loop drives (``typing.Protocol``).
 
-An engine holds ``n`` vehicles (the MuJoCo twin: n = 1; the analytic
-model: a batch) and advances them under held thruster forces. Shapes carry
+An engine holds ``n`` vehicles (the MuJoCo twin: one, or a fleet model of
+n; the analytic model: a batch) and advances them under held thruster forces. Shapes carry
 the leading n whatever the engine, so the loop needs no adapter:
 
 * ``reset(eta, nu)``: η (n, 6) NED position (m) and Euler angles (rad),
