@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import socket
 import subprocess
 import tempfile
@@ -29,23 +28,12 @@ import time
 from pathlib import Path
 
 from twin.record import Recorder
+from twin.record.live import native_viewer_binary
 from twin.run import run_scenario
 from twin.scenario import load_scenario
 from twin.vehicle import load_model
 
 GOAL = 1.2
-
-
-def rerun_binary() -> str | None:
-    try:
-        import rerun_cli
-
-        binary = Path(rerun_cli.__file__).parent / "rerun"
-        if binary.exists():
-            return str(binary)
-    except ImportError:
-        pass
-    return shutil.which("rerun")
 
 
 def free_port() -> int:
@@ -55,7 +43,7 @@ def free_port() -> int:
 
 
 def serve() -> tuple[subprocess.Popen, str]:
-    binary = rerun_binary()
+    binary = native_viewer_binary()
     if binary is None:
         raise SystemExit("bench_live: no rerun binary (pip install rerun-sdk)")
     port = free_port()

@@ -44,6 +44,8 @@ import mujoco  # noqa: E402  (after MUJOCO_GL: it picks the OpenGL backend on im
 import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 
+from twin.record.live import native_viewer_binary  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENE = ROOT / "mjcf" / "scene.xml"
 FIGURES = ROOT / "docs" / "figures"
@@ -132,24 +134,9 @@ SETTLED_FRACTION = 0.05
 SETTLED_PAIRS = 2
 
 
-def _rerun_binary() -> str | None:
-    """The viewer binary of the installed rerun-sdk (rerun_cli's, not the
-    ``rerun`` console script that wraps it in a Python process), else ``rerun``
-    on PATH."""
-    try:
-        import rerun_cli
-    except ImportError:
-        rerun_cli = None
-    if rerun_cli is not None:
-        binary = Path(rerun_cli.__file__).parent / "rerun"
-        if binary.is_file() and os.access(binary, os.X_OK):
-            return str(binary)
-    return shutil.which("rerun")
-
-
 def recording_tools() -> tuple[str, str] | str:
     """(Xvfb, rerun) executables, or a one-line reason why the recording picture cannot be made."""
-    xvfb, rerun = shutil.which("Xvfb"), _rerun_binary()
+    xvfb, rerun = shutil.which("Xvfb"), native_viewer_binary()
     if xvfb is None:
         return "Xvfb not found (apt-get install xvfb mesa-vulkan-drivers)"
     if rerun is None:

@@ -8,7 +8,6 @@ compares the two.
 
 from __future__ import annotations
 
-import shutil
 import socket
 import subprocess
 import sys
@@ -24,6 +23,7 @@ from rerun.chunk import RrdReader
 from twin.cli import main
 from twin.errors import DataError, InputError, ParameterError
 from twin.record import Recorder
+from twin.record.live import native_viewer_binary
 from twin.record.live import grpc_sink, spawn_viewer
 
 REPO = Path(__file__).resolve().parents[1]
@@ -52,18 +52,6 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def rerun_binary():
-    try:
-        import rerun_cli
-
-        binary = Path(rerun_cli.__file__).parent / "rerun"
-        if binary.exists():
-            return str(binary)
-    except ImportError:
-        pass
-    return shutil.which("rerun")
-
-
 @pytest.fixture()
 def short(tmp_path):
     p = tmp_path / "short.toml"
@@ -74,7 +62,7 @@ def short(tmp_path):
 @pytest.fixture()
 def server(tmp_path):
     """A headless gRPC server saving what it receives: (url, saved file, process)."""
-    binary = rerun_binary()
+    binary = native_viewer_binary()
     if binary is None:
         pytest.skip("no rerun binary")
     port = free_port()

@@ -66,6 +66,18 @@ def viewer_binary() -> str | None:
     return str(beside) if beside.exists() else None
 
 
+def native_viewer_binary() -> str | None:
+    """The viewer executable of the installed rerun-sdk (``rerun_cli``'s, not
+    the ``rerun`` console script that wraps it in a Python process: stopping
+    the wrapper leaves the viewer running), else ``viewer_binary()``."""
+    try:
+        import rerun_cli
+    except ImportError:
+        return viewer_binary()
+    binary = Path(rerun_cli.__file__).parent / "rerun"
+    return str(binary) if binary.is_file() and os.access(binary, os.X_OK) else viewer_binary()
+
+
 def display_available() -> bool:
     """Whether a window can be opened: always off Linux; there, DISPLAY or WAYLAND_DISPLAY set."""
     if not sys.platform.startswith("linux"):
