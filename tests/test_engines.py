@@ -227,3 +227,17 @@ def test_mujoco_divergence_stops_at_the_step_it_happens():
         mj.step(1000)
     assert exc.value.time_s < 1000 * mj.dt  # stopped early, not after all 1000 steps
     assert "qpos" in exc.value.state
+
+
+def test_a_replaced_current_field_takes_effect_on_the_mujoco_twin():
+    # The engine compiles a steady field once per field object: assigning a
+    # new field must not keep flying the old one.
+    model, v = load_vehicle()
+    east, west = UniformCurrent((0.0, 0.1, 0.0)), UniformCurrent((0.0, -0.1, 0.0))
+    kept, swapped = MujocoEngine(model, v, east), MujocoEngine(load_model(), v, east)
+    for engine in (kept, swapped):
+        engine.step(200)
+    swapped.current = west
+    for engine in (kept, swapped):
+        engine.step(400)
+    assert kept.eta[0, 1] > swapped.eta[0, 1] + 0.01  # the swapped vehicle drifts back west

@@ -302,3 +302,15 @@ def test_each_vehicle_of_a_batch_gets_the_thrust_limits_of_its_own_battery():
         np.testing.assert_allclose(lo[i], t_min, rtol=1e-12)
         np.testing.assert_allclose(hi[i], t_max, rtol=1e-12)
     assert hi[1, 0] > hi[0, 0] * 1.3  # 16 V against 12 V: the limits differ
+
+
+def test_progress_reports_the_mean_error_of_the_steps_so_far():
+    # The progress line's mean |e| (kept as a running sum) is Eq. 18 over the
+    # steps logged up to the call: the same mean the series gives, to round-off.
+    calls = []
+    r = run_scenario(line_scenario(), time_limit_s=35.0, progress=lambda t, wall, e: calls.append((t, e)))
+    assert len(calls) >= 3
+    e = np.abs(r.series["cross_track_error_m"])
+    for t, mean in calls:
+        k = int(np.searchsorted(r.time_s, t - 1e-9))  # the steps logged before the call
+        assert mean == pytest.approx(e[:k].mean(), rel=1e-12)

@@ -177,3 +177,16 @@ def test_tune_cli_rejects_bad_new_options(tmp_path, capsys):
         assert main(["tune", sc, "--out", str(tmp_path / "t.toml")] + argv) == 2
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1
+
+
+def test_every_named_budget_is_a_valid_tuning_setting():
+    from twin.cli.tune import BUDGETS
+    from twin.tuning import TuningSettings
+
+    assert {"quick", "standard", "thorough", "exhaustive"} <= set(BUDGETS)
+    sizes = {name: TuningSettings(**kw) for name, kw in BUDGETS.items()}
+    # Each budget larger than the one before it, in swarm and iterations.
+    order = ["quick", "standard", "thorough", "exhaustive"]
+    for small, big in zip(order, order[1:]):
+        a, b = sizes[small], sizes[big]
+        assert b.n_x >= a.n_x and b.n_m3 >= a.n_m3 and (b.n_x, b.n_m3) != (a.n_x, a.n_m3)
