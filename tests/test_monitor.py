@@ -285,3 +285,46 @@ def test_compiled_argmax_and_max_follow_numpy():
         x = np.array(x)
         assert _argmax(x) == np.argmax(x)
         assert np.array_equal(_max(x), np.max(x), equal_nan=True)
+
+
+def test_sample_expectation_rescaled_to_the_measured_voltage(params):
+    """A 0.8 V gap between the measured and the model's terminal voltage
+    (beyond 5 σ_V): the expectation is the healthy model's times the healthy
+    steady-state ratio at the two voltages (clipped to [0.8, 1.25]),
+    computed here from ``steady_state`` itself; within the gap it is kept."""
+    from twin.diagnosis.monitor import EXPECT_RESCALED, W_CURRENT_HAT, W_SPEED_HAT, W_VOLTAGE, _monitor_sample
+    from twin.thruster import _effective_rows
+
+    u, va = np.array([0.6, -0.4, 0.2, 0.9, 0.0, 0.5]), np.array([0.1, 0.0, -0.05, 0.2, 0.0, 0.0])
+    v_meas, v_model = np.full(6, 12.0), np.full(6, 12.8)
+    n_hat, i_hat = np.linspace(5, 10, 6), np.linspace(0.2, 1.0, 6)
+    healthy = _effective_rows(params, None, (1,))[0]
+    sample = np.zeros((7, 6))
+    status = _monitor_sample(params._core, healthy, EXPECT_RESCALED, 0.1, u, v_meas, v_meas, i_hat, n_hat, va, n_hat,
+                             i_hat, v_model, sample)
+    assert status == 0
+    at_meas, at_model = steady_state(params, u, v_meas, va), steady_state(params, u, v_model, va)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f_n = np.where(np.abs(at_model["speed_rps"]) > 1e-6, at_meas["speed_rps"] / at_model["speed_rps"], 1.0)
+        f_i = np.where(np.abs(at_model["current_A"]) > 1e-9, at_meas["current_A"] / at_model["current_A"], 1.0)
+    np.testing.assert_allclose(sample[W_SPEED_HAT], n_hat * np.clip(f_n, 0.8, 1.25), rtol=1e-14)  # same arithmetic
+    np.testing.assert_allclose(sample[W_CURRENT_HAT], i_hat * np.clip(f_i, 0.8, 1.25), rtol=1e-14)
+    assert np.all(sample[W_SPEED_HAT][[0, 3]] < n_hat[[0, 3]])  # a lower voltage turns the rotor slower
+    np.testing.assert_array_equal(sample[W_VOLTAGE], v_meas)
+    status = _monitor_sample(params._core, healthy, EXPECT_RESCALED, 1.0, u, v_meas, v_meas, i_hat, n_hat, va, n_hat,
+                             i_hat, v_model, sample)
+    assert status == 0
+    np.testing.assert_array_equal(sample[W_SPEED_HAT], n_hat)  # a gap within gap_V: kept as given
+
+
+def test_loop_inputs_of_the_wrong_size(params, classifier):
+    from twin.diagnosis.online import PfcmMonitor
+
+    mon = Monitor(params, classifier)
+    six = np.full(6, 0.5)
+    with pytest.raises(DataError, match=r"monitor inputs must each hold one value per thruster \(6\)"):
+        mon.update_arrays(0.0, six, np.full(6, 12.0), np.full(6, 12.0), six, np.full(5, 10.0), six * 0, six, six,
+                          np.full(6, 12.0))
+    with pytest.raises(DataError, match=r"telemetry supply_V has 3 values; expected one per vehicle \(1\)"):
+        PfcmMonitor(params, 0).update(0.0, dict(supply_V=np.full(3, 12.0), command=six, voltage_V=six,
+                                                current_A=six, speed_rps=six))

@@ -85,7 +85,8 @@ from twin.errors import DataError, ParameterError
 from twin.faults import FAULT_KINDS, THRUSTER_NAMES
 from twin.result import Event
 from twin.thruster import (P_BV, P_D, P_J0Q, P_K, P_KQF, P_KQR, P_QC, P_R, P_RHO, TWO_PI, TelemetryNoise,
-                           ThrusterParams, _duty, severity_vector, steady_state)
+                           ThrusterParams, _duty, _effective_rows, _outputs, _steady_omega, severity_vector,
+                           steady_state)
 
 UNKNOWN = "unknown"
 
@@ -289,26 +290,65 @@ def _informative(n, n_hat, I, i_hat, u, min_speed):
 
 
 @_njit
-def _terminal_voltages(command, supply, voltage, inflow, volts):
-    """The terminal voltage of each thruster into volts (n,): the telemetry
-    where finite, else the supply (model) voltage. Returns False unless
-    every command, inflow and voltage is finite and every voltage > 0."""
-    ok = True
-    for j in range(command.size):
-        volts[j] = voltage[j] if math.isfinite(voltage[j]) else supply[j]
-        ok = ok and math.isfinite(command[j]) and math.isfinite(inflow[j]) and 0.0 < volts[j] < math.inf
-    return ok
+def _healthy_steady(P, e, u, V, va):
+    """Healthy steady state of one thruster (``twin.thruster.steady_state``):
+    (speed r/s, supply current A) at command u, terminal voltage V, inflow va;
+    e its healthy effective parameters."""
+    d = _duty(P, u)
+    w = _steady_omega(P, e, d, V, va)
+    return w / TWO_PI, _outputs(P, e, w, d, V, va)[2]
+
+
+#: How the expectation of a sample is formed (``_monitor_sample``).
+EXPECT_STEADY, EXPECT_GIVEN, EXPECT_RESCALED = range(3)
 
 
 @_njit
-def _max_gap(a, b):
-    """max |a_j − b_j| of two (n,) arrays (NaN if any is NaN)."""
-    gap = 0.0
-    for j in range(a.size):
-        d = abs(a[j] - b[j])
-        if not d <= gap:
-            gap = d
-    return gap
+def _monitor_sample(P, healthy, expect, gap_V, command, supply, voltage, current, speed, inflow, n_hat, i_hat,
+                    v_hat, sample):
+    """One control step's sample (7, n), columns W_*, of n thrusters.
+
+    The terminal voltage is the telemetry where finite, else the supply
+    (model) voltage. The expectation (n̂, î): ``expect`` EXPECT_STEADY the
+    healthy steady state at the terminal voltage (``healthy`` the healthy
+    effective parameters); EXPECT_GIVEN n_hat, i_hat of a healthy model run
+    on the same commands; EXPECT_RESCALED those at the measured terminal
+    voltage — times the healthy steady-state ratio at measured / model
+    voltage v_hat (first order; clipped to [0.8, 1.25], 1 where the steady
+    state is ≈ 0), unless every gap is within ``gap_V`` (V). Returns a
+    status: 0 ok, 1 a command, inflow or voltage not finite or a voltage ≤ 0,
+    2 an input whose size is not n."""
+    n = sample.shape[1]
+    for x in (command, supply, voltage, current, speed, inflow, n_hat, i_hat, v_hat):
+        if x.size != n:
+            return 2
+    rescale = False
+    for j in range(n):
+        volt = voltage[j] if math.isfinite(voltage[j]) else supply[j]
+        if not (math.isfinite(command[j]) and math.isfinite(inflow[j]) and 0.0 < volt < math.inf):
+            return 1
+        sample[W_VOLTAGE, j] = volt
+        sample[W_SPEED, j], sample[W_CURRENT, j] = speed[j], current[j]
+        sample[W_COMMAND, j], sample[W_INFLOW, j] = command[j], inflow[j]
+        if expect == EXPECT_STEADY:
+            sample[W_SPEED_HAT, j], sample[W_CURRENT_HAT, j] = _healthy_steady(P, healthy, command[j], volt, inflow[j])
+        else:
+            sample[W_SPEED_HAT, j], sample[W_CURRENT_HAT, j] = n_hat[j], i_hat[j]
+            if expect == EXPECT_RESCALED and not abs(volt - v_hat[j]) <= gap_V:
+                rescale = True
+    if not rescale:
+        return 0
+    for j in range(n):
+        v_model = max(v_hat[j], 1e-3)
+        if not v_model < math.inf:
+            return 1
+        n_meas, i_meas = _healthy_steady(P, healthy, command[j], sample[W_VOLTAGE, j], inflow[j])
+        n_model, i_model = _healthy_steady(P, healthy, command[j], v_model, inflow[j])
+        f_n = n_meas / n_model if abs(n_model) > 1e-6 else 1.0
+        f_i = i_meas / i_model if abs(i_model) > 1e-9 else 1.0
+        sample[W_SPEED_HAT, j] *= min(max(f_n, 0.8), 1.25)
+        sample[W_CURRENT_HAT, j] *= min(max(f_i, 0.8), 1.25)
+    return 0
 
 
 @_njit
@@ -438,16 +478,22 @@ def _vote(judged, chi2, tail, best, typicality, sums, chi2_alarm, min_tail, t_un
 
 
 @_njit
-def _monitor_update(P, det, min_speed, forget, clf, sample, window, window_terms, count, held, acc, chi2, typicality,
-                    vote, prototype_code, cls, pending, streak, tail_kept):
-    """``_monitor_step`` then ``_vote`` in one call: clf the classifier's
-    kernel arrays, vote = (chi2_alarm, min_tail, t_unknown, confirm,
-    recover); returns the thrusters confirmed now."""
+def _monitor_update(P, det, min_speed, forget, clf, healthy, expect, gap_V, command, supply, voltage, current, speed,
+                    inflow, n_hat, i_hat, v_hat, sample, window, window_terms, count, held, acc, chi2, typicality, vote,
+                    prototype_code, cls, pending, streak, tail_kept):
+    """``_monitor_sample``, ``_monitor_step`` and ``_vote`` in one call: clf
+    the classifier's kernel arrays, vote = (chi2_alarm, min_tail, t_unknown,
+    confirm, recover). Returns (``_monitor_sample``'s status, the thrusters
+    confirmed now: none unless the status is 0)."""
+    status = _monitor_sample(P, healthy, expect, gap_V, command, supply, voltage, current, speed, inflow, n_hat, i_hat,
+                             v_hat, sample)
+    if status:
+        return status, np.empty(0, dtype=np.int64)
     judged, tail, sums, best = _monitor_step(P, det, min_speed, forget, clf[0], clf[1], clf[2], clf[3], clf[4],
                                              clf[5], sample, window, window_terms, count, held, acc, chi2, typicality)
     chi2_alarm, min_tail, t_unknown, confirm, recover = vote
-    return _vote(judged, chi2, tail, best, typicality, sums, chi2_alarm, min_tail, t_unknown, prototype_code, confirm,
-                 recover, cls, pending, streak, tail_kept, held, acc)
+    return 0, _vote(judged, chi2, tail, best, typicality, sums, chi2_alarm, min_tail, t_unknown, prototype_code,
+                       confirm, recover, cls, pending, streak, tail_kept, held, acc)
 
 
 def load_terms(params: ThrusterParams, command, voltage_V, current_A, speed_rps, inflow_mps=0.0,
@@ -881,6 +927,9 @@ class Monitor:
         self.grid = np.linspace(0.0, 1.0, int(severity_grid))
         self._sev_grid = {k: np.array([severity_vector(k, g) for g in self.grid]) for k in FAULT_KINDS}
         self._det = _detection(noise)
+        self._healthy = _effective_rows(params, None, (1,))[0]  # healthy effective parameters, one thruster
+        self._zeros = np.zeros(self.n)  # read only: the inputs a call leaves out
+        self._sample = np.zeros((7, self.n))  # the step's sample, columns W_* (``_monitor_sample``)
         self._clf = classifier.kernel_arrays()
         unknown = [name for name in classifier.names if name not in FAULT_KINDS]
         if unknown:
@@ -953,43 +1002,41 @@ class Monitor:
         voltage_V = _vector(voltage_V, shape, "voltage_V")
         current_A = _vector(current_A, shape, "current_A")
         speed_rps = _vector(speed_rps, shape, "speed_rps")
-        inflow = np.zeros(shape) if inflow_mps is None else _vector(inflow_mps, shape, "inflow_mps")
-        volts = np.empty(shape)
-        if not _terminal_voltages(command, supply_V, voltage_V, inflow, volts):
-            raise DataError("monitor command, inflow and voltages must be finite and the voltage > 0")
+        inflow = self._zeros if inflow_mps is None else _vector(inflow_mps, shape, "inflow_mps")
         if expected_speed_rps is None or expected_current_A is None:
-            exp = steady_state(self.params, command, volts, inflow)
-            n_hat, i_hat = exp["speed_rps"], exp["current_A"]
+            expect, n_hat, i_hat, v_hat = EXPECT_STEADY, self._zeros, self._zeros, self._zeros
         else:
             n_hat = _vector(expected_speed_rps, shape, "expected_speed_rps")
             i_hat = _vector(expected_current_A, shape, "expected_current_A")
-            if expected_voltage_V is not None:
-                n_hat, i_hat = self._rescale(command, volts, _vector(expected_voltage_V, shape, "expected_voltage_V"),
-                                             inflow, n_hat, i_hat)
-        sample = np.array((speed_rps, n_hat, current_A, i_hat, command, volts, inflow))  # columns W_*
+            if expected_voltage_V is None:
+                expect, v_hat = EXPECT_GIVEN, self._zeros
+            else:
+                expect, v_hat = EXPECT_RESCALED, _vector(expected_voltage_V, shape, "expected_voltage_V")
+        return self.update_arrays(t, command, supply_V, voltage_V, current_A, speed_rps, inflow, n_hat, i_hat, v_hat,
+                                  expect)
+
+    def update_arrays(self, t, command, supply_V, voltage_V, current_A, speed_rps, inflow_mps, expected_speed_rps,
+                      expected_current_A, expected_voltage_V, expect=EXPECT_RESCALED) -> list[DiagnosisEvent]:
+        """``update`` on inputs that already are (n,) float64 arrays (the
+        loop's; a size that is not n is a DataError), every one given, and
+        ``expect`` how the expectation is formed (``_monitor_sample``: the
+        expected_* arrays are read only where it needs them)."""
+        status, confirmed = _monitor_update(
+            self.params._core, self._det, self.min_speed_rps, 1.0 - 1.0 / self.memory, self._clf, self._healthy,
+            expect, 5.0 * self.noise.voltage_V, command, supply_V, voltage_V, current_A, speed_rps, inflow_mps,
+            expected_speed_rps, expected_current_A, expected_voltage_V, self._sample, self._window,
+            self._window_terms, self._count, self._held, self._acc, self._chi2, self._typicality, self._vote_args,
+            self._prototype_code, self._class, self._pending, self._streak, self._tail)
+        if status == 1:
+            raise DataError("monitor command, inflow and voltages must be finite and the voltage > 0")
+        if status == 2:
+            raise DataError(f"monitor inputs must each hold one value per thruster ({self.n})")
         events = []
-        for i in _monitor_update(self.params._core, self._det, self.min_speed_rps, 1.0 - 1.0 / self.memory, self._clf,
-                                 sample, self._window, self._window_terms, self._count, self._held, self._acc,
-                                 self._chi2, self._typicality, self._vote_args, self._prototype_code, self._class,
-                                 self._pending, self._streak, self._tail):
+        for i in confirmed:
             self._confirm(i)
             events.append(DiagnosisEvent(float(t), self.names[i], _kind_of(self._class[i]), float(self._severity[i]),
                                          float(self._typicality[i]), float(self._k[i])))
         return events
-
-    def _rescale(self, command, volts, expected_V, inflow, n_hat, i_hat):
-        """Expectation at the measured terminal voltage: times the healthy
-        steady-state ratio at measured/expected voltage (first order; a
-        factor clipped to [0.8, 1.25], 1 where the steady state is ~0).
-        Skipped while every gap is within sensor noise (5 σ_V)."""
-        if _max_gap(volts, expected_V) <= 5.0 * self.noise.voltage_V:
-            return n_hat, i_hat
-        st = steady_state(self.params, np.stack([command, command]), np.stack([volts, np.maximum(expected_V, 1e-3)]),
-                          np.stack([inflow, inflow]))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            f_n = np.where(np.abs(st["speed_rps"][1]) > 1e-6, st["speed_rps"][0] / st["speed_rps"][1], 1.0)
-            f_i = np.where(np.abs(st["current_A"][1]) > 1e-9, st["current_A"][0] / st["current_A"][1], 1.0)
-        return n_hat * np.clip(f_n, 0.8, 1.25), i_hat * np.clip(f_i, 0.8, 1.25)
 
     def _confirm(self, i: int) -> None:
         """Severity and effectiveness of thruster i for its newly confirmed

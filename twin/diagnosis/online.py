@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from twin.diagnosis.monitor import Monitor, synthetic_training_set, train_classifier
+from twin.diagnosis.monitor import (EXPECT_GIVEN, EXPECT_RESCALED, EXPECT_STEADY, Monitor, synthetic_training_set,
+                                    train_classifier)
+from twin.errors import DataError
 from twin.faults import FAULT_KINDS
 from twin.result import Event
 from twin.thruster import TelemetryNoise, ThrusterParams
@@ -60,17 +62,23 @@ class PfcmMonitor:
 
     def update(self, t: float, telemetry) -> list[Event]:
         tel, n = telemetry, self.n
-        supply = tel["supply_V"]
-        if n == 1:
-            supply = float(supply[0] if isinstance(supply, np.ndarray) and supply.ndim == 1 else np.ravel(supply)[0])
+        supply = np.asarray(tel["supply_V"], dtype=float).reshape(-1)  # per vehicle, or one for all
+        if supply.size not in (1, n):
+            raise DataError(f"telemetry supply_V has {supply.size} values; expected one per vehicle ({n})")
+        supply = np.repeat(supply, 6) if supply.size == n else np.full(6 * n, supply[0])
+        if "expected_speed_rps" in tel and "expected_current_A" in tel:
+            n_hat, i_hat = _flat(tel["expected_speed_rps"], n), _flat(tel["expected_current_A"], n)
+            v_hat = tel.get("expected_voltage_V")
+            expect = EXPECT_GIVEN if v_hat is None else EXPECT_RESCALED
+            v_hat = n_hat if v_hat is None else _flat(v_hat, n)
         else:
-            supply = np.repeat(np.broadcast_to(np.asarray(supply, dtype=float).reshape(-1), (n,)), 6)
-        expected = {key: _flat(tel[key], n)
-                    for key in ("expected_speed_rps", "expected_current_A", "expected_voltage_V", "inflow_mps")
-                    if key in tel}
-        events = self.monitor.update(t, _flat(tel["command"], n), supply, _flat(tel["voltage_V"], n),
-                                     _flat(tel["current_A"], n), _flat(tel["speed_rps"], n), **expected)
-        self.typicality[:] = self.monitor.typicalities().reshape(n, 6)
+            n_hat = i_hat = v_hat = supply
+            expect = EXPECT_STEADY
+        inflow = _flat(tel["inflow_mps"], n) if "inflow_mps" in tel else np.zeros(6 * n)
+        events = self.monitor.update_arrays(t, _flat(tel["command"], n), supply, _flat(tel["voltage_V"], n),
+                                            _flat(tel["current_A"], n), _flat(tel["speed_rps"], n), inflow, n_hat,
+                                            i_hat, v_hat, expect)
+        self.typicality[:] = self.monitor._typicality.reshape(n, 6)
         if events:  # the classes and k change only with a confirmed diagnosis
             self.k[:] = self.monitor.effectiveness().reshape(n, 6)
             self.classes[:] = np.array([FAULT_KINDS.index(c) if c in FAULT_KINDS else -1
