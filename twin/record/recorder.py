@@ -13,11 +13,12 @@ import rerun as rr
 from twin.errors import DataError, ModelError, ParameterError
 from twin.faults import THRUSTER_NAMES
 from twin.record.blueprint import blueprint
-from twin.record.entities import STANDARD, Columns, series_entity
+from twin.record.entities import STANDARD, Columns, index, series_entity
 from twin.record.events import event_columns
 from twin.record.live import grpc_sink
 from twin.record.scene import path_and_obstacles, scene_bounds, vehicle_geometry, vehicle_static
-from twin.record.series import Buffer, derived_columns, other_series_names, scalar_columns, series_names, write_step
+from twin.record.series import (Buffer, check_block, derived_columns, other_series_names, scalar_columns, series_names,
+                                write_block, write_step)
 from twin.result import Event
 from twin.vehicle import load_model
 
@@ -36,8 +37,9 @@ class Recorder:
     with ``path=None``, only sends the same data to the viewer or server
     listening there. It logs the MJCF geometry
     of ``model`` (an ``MjModel`` or an MJCF path) once as static data and
-    then takes one control step per ``append``. Every ``flush_every`` steps,
-    and on ``close``, the buffered steps go out with ``send_columns``.
+    then takes one control step per ``append``, or k per ``append_block``.
+    Every ``flush_every`` steps, and on ``close``, the buffered steps go out
+    with ``send_columns``.
     Use it as a context manager: leaving the block, also by an exception
     (Ctrl-C, a divergence), flushes and writes the file footer, so the file
     is valid and holds every step appended so far.
@@ -55,6 +57,16 @@ class Recorder:
     streaming, off otherwise. Only chunk boundaries depend on it, not the
     data. If the live connection breaks during the run the file still gets
     everything; ``stream_error`` then holds the reason (None otherwise).
+
+    ``append_block(times, values)`` takes k steps in one call: ``times`` (k,)
+    simulated s, ``values`` one (k, *shape) array per key, row j for step j.
+    It records what k ``append`` calls with the rows would (the same
+    entities, values, ``sim_time`` and ``step`` indexes, events and
+    blueprint); only chunk boundaries may differ. It checks the whole block
+    before buffering any of it, so bad input leaves nothing behind. An event
+    belongs to the last step appended before its ``add_event``: to keep
+    events where k ``append`` calls put them, hand over the steps before an
+    event first.
     """
 
     def __init__(
@@ -174,9 +186,49 @@ class Recorder:
         if self._count == self.flush_every or time.perf_counter() - self._last_flush >= self.flush_interval_s:
             self.flush()
 
+    def append_block(self, times, values: dict) -> None:
+        """Buffer k control steps at once: the same recording as ``append`` called for each row in turn.
+
+        ``times`` (k,) simulated s, finite, non-decreasing and not before the
+        previous step; ``values`` maps series names to (k, *shape) arrays, row
+        j being step j's value (the rules of ``append`` per row). A key absent
+        from ``values`` is not logged for these k steps. The rows are copied.
+        The block is checked whole first: on bad input DataError is raised and
+        nothing of it is buffered. A block larger than the free buffer space
+        is split across flushes; after the block, ``flush_interval_s`` is
+        applied as after a step.
+        """
+        self._check_open("append_block")
+        try:
+            t = np.asarray(times, dtype=float)
+        except (TypeError, ValueError):
+            raise DataError(f"append_block times ({type(times).__name__}) must be numbers (k,) in s") from None
+        if t.ndim != 1:
+            raise DataError(f"append_block times has shape {t.shape}; expected (k,), one simulated time (s) per step")
+        if len(t) and not (np.isfinite(t).all() and t[0] >= self._last_time and (np.diff(t) >= 0).all()):
+            raise DataError("append_block times must be finite and non-decreasing, from the previous step "
+                            f"({self._last_time}) on")
+        rows = check_block(self._buffers, values, len(t), len(self.thruster_names))
+        if not len(t):
+            return
+        self._last_time = float(t[-1])
+        done = 0
+        while done < len(t):
+            m = min(len(t) - done, self.flush_every - self._count)
+            write_block(self._buffers, self._count, rows, done, done + m, self.flush_every)
+            self._times[self._count:self._count + m] = t[done:done + m]
+            self._count += m
+            self._steps += m
+            done += m
+            if self._count == self.flush_every:
+                self.flush()
+        if time.perf_counter() - self._last_flush >= self.flush_interval_s:
+            self.flush()
+
     def add_event(self, event: Event) -> None:
-        """Log an Event as a text line at its own time: level WARN for fault, diagnosis and
-        surfacing kinds, ERROR for divergence/error, INFO otherwise."""
+        """Log an Event as a text line at its own time and at the last step appended so far (step 0
+        before any): level WARN for fault, diagnosis and surfacing kinds, ERROR for divergence/error,
+        INFO otherwise."""
         self._check_open("add_event")
         if not isinstance(event, Event):
             raise DataError(f"add_event expects a twin.result.Event, got {type(event).__name__}")
@@ -194,18 +246,23 @@ class Recorder:
         if n:
             times = self._times[:n]
             steps = np.arange(self._steps - n, self._steps)
+            full = index(times, steps)  # shared by every key present at every buffered step
             for key, buf in self._buffers.items():
                 mask = buf.present[:n]
-                if not mask.any():
+                if mask.all():
+                    rows, idx = buf.data[:n], full
+                elif mask.any():
+                    rows, idx = buf.data[:n][mask], index(times[mask], steps[mask])
+                else:
                     continue
                 entity = series_entity(key)
                 if key not in STANDARD and entity not in self._named:
                     self._log_static([(entity, other_series_names(key, buf.shape))])
                     self._named.add(entity)
-                self._send(scalar_columns(key, buf.data[:n][mask], times[mask], steps[mask]))
+                self._send(scalar_columns(key, rows, idx))
             derived, self._last_position, self._last_class = derived_columns(
                 self._buffers, n, times, steps, self.vehicle, self.force_scale, self.current_scale,
-                self._last_position, self._last_class, self.scene_current_scale,
+                self._last_position, self._last_class, self.scene_current_scale, full,
             )
             for columns in derived:
                 self._send(columns)
