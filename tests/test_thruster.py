@@ -422,6 +422,28 @@ def test_a_bank_of_n_vehicles_is_n_banks_of_one(p):
             np.testing.assert_array_equal(many.severities(0.1 * k)[v], b.severities(0.1 * k)[0])
 
 
+def test_the_expectation_twin_is_a_healthy_bank_on_the_same_commands(p):
+    # expectation=True steps a healthy, noise-free twin of every vehicle in
+    # the same call: the vehicles' outputs are those of a bank without it and
+    # the twin's those of a separate healthy bank, bit for bit.
+    scheds = [FaultSchedule((Fault("entwined", 2, 0.8, onset_s=0.1),)), None]
+    rng = np.random.default_rng(5)
+    u, va = rng.uniform(-1, 1, (2, 6)), rng.uniform(-0.3, 0.3, (2, 6))
+    both = ThrusterBank(p, 2, scheds, expectation=True)
+    plain, healthy = ThrusterBank(p, 2, scheds), ThrusterBank(p, 2, None)
+    assert plain.expected is None and both.expected.supply_V.shape == (2,)
+    for k in range(6):
+        cmd = u if k % 2 else -u
+        out, ref, exp = both.step(0.1 * k, 0.1, cmd, va), plain.step(0.1 * k, 0.1, cmd, va), healthy.step(0.1 * k, 0.1, cmd, va)
+        for f in ("thrust_N", "torque_Nm", "speed_rps", "current_A", "voltage_V", "supply_V"):
+            np.testing.assert_array_equal(getattr(out, f), getattr(ref, f))
+            np.testing.assert_array_equal(getattr(both.expected, f), getattr(exp, f))
+        np.testing.assert_array_equal(both.omega, plain.omega)
+    # The twin departs from the vehicle at the faulty thruster only.
+    differs = both.expected.speed_rps != out.speed_rps
+    assert differs[0, 2] and differs.sum() <= 6 and not differs[1].any()
+
+
 def test_shapes_of_the_one_vehicle_calls(p):
     # The control stack's call: thrust (1, 6), bus voltage (1, 1), inflow (1, 6).
     u = command_for_thrust(p, np.full((1, 6), 5.0), np.array([[12.5]]), np.zeros((1, 6)))

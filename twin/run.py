@@ -39,7 +39,7 @@ from twin.errors import ParameterError
 from twin.faults import THRUSTER_NAMES
 from twin.metrics import track_length, tracking_statistics
 from twin.result import Event, RunResult
-from twin.thruster import TelemetryNoise, ThrusterBank, ThrusterParams
+from twin.thruster import ThrusterBank, ThrusterParams
 from twin.vehicle import fleet_model, load_vehicle
 
 SURFACED_DEPTH_M = 0.3
@@ -90,11 +90,10 @@ class ClosedLoop:
         self.schedules = [scenario.faults] * n if schedules is None else list(schedules)
         if len(self.schedules) != n:
             raise ParameterError(f"schedules has {len(self.schedules)} entries; expected one per vehicle ({n})")
-        self.bank = ThrusterBank(self.params, n, self.schedules, rng=np.random.default_rng(rng.integers(2**63)))
-        # A healthy, noise-free model on the same commands: the PFCM monitor's
-        # expectation (the oracle needs none).
-        self.healthy = (ThrusterBank(self.params, n, None, noise=TelemetryNoise(0.0, 0.0, 0.0))
-                        if scenario.diagnosis.kind == "pfcm" else None)
+        # With PFCM the bank also steps a healthy, noise-free twin on the same
+        # commands: the monitor's expectation (the oracle needs none).
+        self.bank = ThrusterBank(self.params, n, self.schedules, rng=np.random.default_rng(rng.integers(2**63)),
+                                 expectation=scenario.diagnosis.kind == "pfcm")
         self.stack = ControlStack(self.vehicle, self.params, self.path, scenario.speed_mps, n,
                                   fuzzy=load_controller(scenario), fuzzy_means=fuzzy_means,
                                   speed_reference=scenario.controller.speed_reference)
@@ -127,8 +126,8 @@ class ClosedLoop:
         # What the monitor sees: noisy telemetry of the last interval, the
         # command that produced it, and the healthy model's expectation.
         telemetry.update(supply_V=supply, command=self.last_command, inflow_mps=inflow)
-        if self.healthy is not None:
-            h = self.healthy.last
+        h = self.bank.expected
+        if h is not None:
             telemetry.update(expected_speed_rps=h.speed_rps, expected_current_A=h.current_A,
                              expected_voltage_V=h.voltage_V)
         events += self.monitor.update(t, telemetry)
@@ -149,8 +148,6 @@ class ClosedLoop:
         info = self.stack.step(eta, nu, self.k, supply, inflow, self.dt, nu_c)
         command = np.where(self.surfacing[:, None], 0.0, info.command) if self.surfacing.any() else info.command
         out = self.bank.step(t, self.dt, command, inflow)
-        if self.healthy is not None:
-            self.healthy.step(t, self.dt, command, inflow)
         self.last_command = command
         self._thrust = out.thrust_N
         row = {

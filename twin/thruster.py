@@ -622,13 +622,16 @@ def _apply_schedule(P, schedule, t, eff):
 
 @_njit
 def _bank_step(P, bat, schedule, t, dt, eff, omega, command, inflow):
-    """One bank step of n vehicles × m thrusters (see ``ThrusterBank.step``).
+    """One bank step of n rotor rows × m thrusters (see ``ThrusterBank.step``),
+    row i at the command and inflow of row i mod c of command, inflow (c, m)
+    (c = n, or a divisor: a healthy twin's rows repeat the commanded ones).
     Returns (rows V, I, n (r/s), T, Q, ω at t + dt as (6, n, m); bus voltages
     (n,); status: 0 ok, 1 a command not finite, 2 a rotor speed not finite)."""
     n, m = omega.shape
+    c = command.shape[0]
     out = np.empty((6, n, m))
     v_bus = np.empty(n)
-    for i in range(n):
+    for i in range(c):
         for j in range(m):
             if not math.isfinite(command[i, j]):
                 return out, v_bus, 1
@@ -638,23 +641,24 @@ def _bank_step(P, bat, schedule, t, dt, eff, omega, command, inflow):
     duty, w, w_p, rate, v0, v_p = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     status = 0
     for i in range(n):
+        r = i % c
         for j in range(m):
-            duty[j] = _duty(P, command[i, j])
+            duty[j] = _duty(P, command[r, j])
             w[j] = omega[i, j]
         for _ in range(n_sub):
             # Predictor at V0 = V(ω(t)), then the same sub-step at V_h = V_p + w(λh)(V0 − V_p).
             _bus_voltages(bat, eff[i], duty, w, v0)
             for j in range(m):
-                w_p[j], rate[j] = _advance_rotor(P, eff[i, j], w[j], duty[j], v0[j], inflow[i, j], h)
+                w_p[j], rate[j] = _advance_rotor(P, eff[i, j], w[j], duty[j], v0[j], inflow[r, j], h)
             _bus_voltages(bat, eff[i], duty, w_p, v_p)
             for j in range(m):
                 v_h = v_p[j] + _hold_weight(rate[j] * h) * (v0[j] - v_p[j])
-                w[j] = _advance_rotor(P, eff[i, j], w[j], duty[j], v_h, inflow[i, j], h)[0]
+                w[j] = _advance_rotor(P, eff[i, j], w[j], duty[j], v_h, inflow[r, j], h)[0]
         v_bus[i] = _bus_voltages(bat, eff[i], duty, w, v0)
         for j in range(m):
             if not math.isfinite(w[j]):
                 status = 2
-            out[3, i, j], out[4, i, j], out[1, i, j] = _outputs(P, eff[i, j], w[j], duty[j], v0[j], inflow[i, j])
+            out[3, i, j], out[4, i, j], out[1, i, j] = _outputs(P, eff[i, j], w[j], duty[j], v0[j], inflow[r, j])
             out[0, i, j], out[2, i, j], out[5, i, j] = v0[j], w[j] / TWO_PI, w[j]
     return out, v_bus, status
 
@@ -892,11 +896,16 @@ class ThrusterBank:
 
     schedules: None, one FaultSchedule for every vehicle, or a sequence of
     n_vehicles FaultSchedule/None. noise: TelemetryNoise; rng: a numpy
-    Generator for the sensor noise (default: seeded 0).
+    Generator for the sensor noise (default: seeded 0). ``expectation``:
+    the bank also steps a healthy, noise-free twin of every vehicle (its own
+    rotors and battery, no faults) on the same commands and inflow, in the
+    same compiled call; ``expected`` holds its outputs (what a diagnosis
+    expects of a healthy thruster), None without it.
     """
 
     def __init__(self, params: ThrusterParams, n_vehicles: int = 1, schedules=None,
-                 noise: TelemetryNoise = TelemetryNoise(), rng=None, battery: Battery = Battery()):
+                 noise: TelemetryNoise = TelemetryNoise(), rng=None, battery: Battery = Battery(),
+                 expectation: bool = False):
         if not (isinstance(n_vehicles, (int, np.integer)) and n_vehicles >= 1):
             raise ParameterError(f"n_vehicles={n_vehicles!r} must be a positive integer")
         self.params = params
@@ -905,17 +914,30 @@ class ThrusterBank:
         self.battery = battery
         self.rng = np.random.default_rng(0) if rng is None else rng
         self._schedule = _schedule_rows(schedules, self.n_vehicles)
+        self._rows = 2 * self.n_vehicles if expectation else self.n_vehicles  # rotor rows: the vehicles, their twins
         self.reset()
 
     def reset(self) -> None:
         """Rotors at rest, no faults in effect, no output yet."""
-        shape = (self.n_vehicles, 6)
-        self.omega = np.zeros(shape)
+        n = self.n_vehicles
+        shape = (self._rows, 6)
+        self._omega = np.zeros(shape)
+        self.omega = self._omega[:n]  # the vehicles' rotor speeds (rad/s), a view
         self._eff = _effective_rows(self.params, None, shape).reshape(shape + (len(EFFECTIVE_KEYS),))
-        zeros = np.zeros(shape)
-        v = np.full(shape, self.battery.open_circuit_V)
-        self.last = ThrusterOutput(zeros, zeros.copy(), zeros.copy(), zeros.copy(), v,
-                                   np.full(self.n_vehicles, self.battery.open_circuit_V))
+        self.last, self.expected = self._outputs(np.zeros((6, self._rows, 6)), np.zeros(self._rows))
+        self.last.voltage_V[:] = self.battery.open_circuit_V
+        self.last.supply_V[:] = self.battery.open_circuit_V
+        if self.expected is not None:
+            self.expected.voltage_V[:] = self.battery.open_circuit_V
+            self.expected.supply_V[:] = self.battery.open_circuit_V
+
+    def _outputs(self, rows, v_bus):
+        """(the vehicles' ThrusterOutput, their healthy twins' or None) of ``_bank_step``'s rows."""
+        n = self.n_vehicles
+        last = ThrusterOutput(rows[3, :n], rows[4, :n], rows[2, :n], rows[1, :n], rows[0, :n], v_bus[:n])
+        if self._rows == n:
+            return last, None
+        return last, ThrusterOutput(rows[3, n:], rows[4, n:], rows[2, n:], rows[1, n:], rows[0, n:], v_bus[n:])
 
     def severities(self, t: float) -> np.ndarray:
         """(n_vehicles, 6, len(FAULT_KINDS)) severities in effect at time t (s)."""
@@ -945,13 +967,14 @@ class ThrusterBank:
         except ValueError:
             raise ParameterError(f"command and inflow_mps must broadcast to {shape}") from None
         rows, v_bus, status = _bank_step(self.params._core, self.battery._core, self._schedule, float(t),
-                                         float(dt), self._eff, self.omega, u, va)
+                                         float(dt), self._eff, self._omega, u, va)
         if status == 1:
             raise ParameterError("thruster command must be finite")
         if status == 2:
             raise DivergenceError("thruster rotor speed is not finite", time_s=t + dt, state=rows[5])
-        self.omega = rows[5]
-        self.last = ThrusterOutput(rows[3], rows[4], rows[2], rows[1], rows[0], v_bus)
+        self._omega = rows[5]
+        self.omega = self._omega[:self.n_vehicles]
+        self.last, self.expected = self._outputs(rows, v_bus)
         return self.last
 
     def telemetry(self) -> dict:

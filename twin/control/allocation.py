@@ -600,7 +600,7 @@ class Allocator:
     def plan_for(self, k, *, check: bool = True) -> AllocationPlan:
         """The plan for k (n, m): one row per distinct k, refactorised only when k changes."""
         k2 = (_as_float("effectiveness k", k) if check else k).reshape(-1, self.B.shape[1])
-        if self._plan is None or self._k.shape != k2.shape or (k2 != self._k).any():
+        if self._plan is None or _rows_differ(k2, self._k):
             distinct, index = np.unique(k2, axis=0, return_inverse=True)
             plan = allocation_plan(self.B, distinct, self.weights)
             self._plan = replace(plan, index=index.ravel())
@@ -633,6 +633,18 @@ class Allocator:
         if warm is None or warm[0] is not plan or warm[3].size != n:
             warm = self._warm = (plan, np.empty((n, m)), np.empty((n, m), dtype=np.int8), np.zeros(n, dtype=bool))
         return warm[1:]
+
+
+@numba.njit(cache=True)
+def _rows_differ(a, b):
+    """Whether two (n, m) arrays differ in shape or in any element."""
+    if a.shape != b.shape:
+        return True
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            if a[i, j] != b[i, j]:
+                return True
+    return False
 
 
 @dataclass(frozen=True)
