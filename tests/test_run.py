@@ -226,7 +226,10 @@ def test_current_and_inflow_is_the_flow_each_thruster_meets():
     # Independent reference: per thruster, ν_c = [Rᵀ v_c ; 0] and the axial
     # inflow a_i · (v − v_c,b + ω × r_i) with numpy's cross product; the
     # kernel uses the identity a·(ω × r) = ω·(r × a). Tolerance: round-off.
+    # The current comes from the field's compiled form: a per-vehicle batch,
+    # and a field that varies with depth, against the fields' own velocity().
     from twin.control.stack import current_and_inflow, inflow_matrix
+    from twin.current import BatchUniformCurrent, DepthProfileCurrent
     from twin.frames import rotation_matrix
     from twin.vehicle import load_vehicle
 
@@ -237,7 +240,9 @@ def test_current_and_inflow_is_the_flow_each_thruster_meets():
     nu = rng.normal(scale=0.3, size=(n, 6))
     v_c = rng.normal(scale=0.1, size=(n, 3))
     R = rotation_matrix(eta[:, 3], eta[:, 4], eta[:, 5])
-    nu_c, inflow = current_and_inflow(R, v_c, nu, inflow_matrix(vehicle))
+    got_v_c, nu_c, inflow = current_and_inflow(2.0, eta, R, nu, *BatchUniformCurrent(v_c).compiled(2.0),
+                                               inflow_matrix(vehicle))
+    np.testing.assert_array_equal(got_v_c, v_c)
     a, r = vehicle.thruster_directions, vehicle.thruster_positions
     for k in range(n):
         c_body = R[k].T @ v_c[k]
@@ -245,9 +250,11 @@ def test_current_and_inflow_is_the_flow_each_thruster_meets():
         v_r = nu[k, :3] - c_body
         expected = [a[i] @ (v_r + np.cross(nu[k, 3:], r[i])) for i in range(len(a))]
         np.testing.assert_allclose(inflow[k], expected, atol=1e-14)
-    # One current row serves every vehicle.
-    np.testing.assert_allclose(current_and_inflow(R, v_c[:1], nu, inflow_matrix(vehicle))[0][:, :3],
-                               np.einsum("kji,j->ki", R, v_c[0]), atol=1e-15)
+    depth = DepthProfileCurrent(0.1, 0.7, seabed_depth_m=3.0)
+    eta[:, 2] = [0.0, 1.0, 2.5, 4.0]  # at the surface, in the layer, below the seabed
+    got_v_c, nu_c, _ = current_and_inflow(2.0, eta, R, nu, *depth.compiled(2.0), inflow_matrix(vehicle))
+    np.testing.assert_allclose(got_v_c, depth.velocity(2.0, eta[:, :3]), rtol=1e-14, atol=1e-17)
+    np.testing.assert_allclose(nu_c[:, :3], np.einsum("kji,kj->ki", R, got_v_c), atol=1e-15)
 
 
 def test_mujoco_fleet_flies_each_vehicle_as_its_own_run():

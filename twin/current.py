@@ -15,6 +15,7 @@ for one vehicle. ``velocity`` and ``current_at`` are the same arithmetic.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Protocol, runtime_checkable
 
 import numba
@@ -80,7 +81,8 @@ class CurrentField(Protocol):
     """The current-field interface: ``velocity(t, position)`` is the
     current (m/s, NED) at time t (s) and NED positions (..., 3) (m),
     shape (..., 3); ``describe()`` a one-line summary; ``compiled(t_end)``
-    the (kind, params, table) that ``current_at`` evaluates for t ≤ t_end.
+    the (kind, params, table) that ``current_at`` evaluates for t ≤ t_end
+    (read only; a field constant in time returns the same one every call).
     Engines call ``compiled`` before each advance."""
 
     def velocity(self, t: float, position: np.ndarray) -> np.ndarray: ...
@@ -120,6 +122,10 @@ class UniformCurrent(CurrentField):
         return f"uniform {np.linalg.norm(self.velocity_ned):.3f} m/s"
 
     def compiled(self, t_end: float = 0.0):
+        return self._compiled
+
+    @cached_property
+    def _compiled(self):  # constant in time: built once per field
         return UNIFORM, np.array(self.velocity_ned, dtype=float), _NO_TABLE
 
 
@@ -246,6 +252,10 @@ class DepthProfileCurrent(CurrentField):
         return f"depth profile {self.surface_speed_mps:.3f} m/s at the surface, seabed {self.seabed_depth_m:g} m"
 
     def compiled(self, t_end: float = 0.0):
+        return self._compiled
+
+    @cached_property
+    def _compiled(self):  # constant in time: built once per field
         return (DEPTH_PROFILE, np.array([self.surface_speed_mps, self.direction_rad, self.seabed_depth_m, self.exponent]),
                 _NO_TABLE)
 
@@ -257,6 +267,7 @@ class BatchUniformCurrent(CurrentField):
 
     def __init__(self, velocities_ned: np.ndarray):
         self.v = np.atleast_2d(np.asarray(velocities_ned, dtype=float))
+        self._compiled = PER_VEHICLE, np.zeros(1), np.ascontiguousarray(self.v)
 
     def velocity(self, t, position):
         return self.v
@@ -266,4 +277,4 @@ class BatchUniformCurrent(CurrentField):
         return f"uniform per vehicle: {len(self.v)} vehicles at {speed.min():.3f}–{speed.max():.3f} m/s"
 
     def compiled(self, t_end: float = 0.0):
-        return PER_VEHICLE, np.zeros(1), np.ascontiguousarray(self.v)
+        return self._compiled

@@ -119,8 +119,7 @@ class ClosedLoop:
         t = eng.time
         while self._onsets and self._onsets[0].time_s <= t + 1e-9:
             events.append(self._onsets.pop(0))
-        v_c = self.current.velocity(t, eta[:, :3])
-        nu_c, inflow = current_and_inflow(R, v_c, nu, self._inflow)
+        v_c, nu_c, inflow = current_and_inflow(t, eta, R, nu, *self.current.compiled(t), self._inflow)
         telemetry = self.bank.telemetry()
         supply = self.bank.last.supply_V
         # What the monitor sees: noisy telemetry of the last interval, the

@@ -26,6 +26,7 @@ from twin.control.allocation import Allocator, MissionRequirements, _allocate_ve
 from twin.control.autopilot import Autopilot, _autopilot_vehicles, gains_from_vehicle
 from twin.control.fuzzy import FuzzyController, mamdani
 from twin.control.guidance import LosGuidance, _guide_vehicles, ground_velocity_of
+from twin.current import current_at
 from twin.errors import ParameterError
 from twin.hydro import body_current
 from twin.thruster import ThrusterParams, _check_inputs, _healthy_command, _raise_for, thrust_limits
@@ -228,24 +229,29 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, mission, guide, station, e_i
 
 
 @numba.njit(cache=True)
-def current_and_inflow(R, v_c, nu, A):
-    """The current in body axes ν_c = [Rᵀ v_c ; 0] (``twin.hydro.body_current``)
-    and each thruster's axial inflow (ν − ν_c) A (m/s, positive when it moves
-    the way it pushes) of n vehicles: R (n, 3, 3) NED←FRD, v_c (n, 3) m/s
-    NED (or (1, 3) for all), nu (n, 6) FRD, A (6, m) from ``inflow_matrix``. Since a·(ω × r) =
-    ω·(r × a), the inflow a_i · (v_r + ω × r_i) is ν_r · [a_i ; r_i × a_i].
-    Returns nu_c (n, 6), inflow (n, m)."""
+def current_and_inflow(t, eta, R, nu, kind, cparams, table, A):
+    """The current v_c (m/s, NED) at each vehicle's position at time t (s),
+    from the field's compiled form (kind, cparams, table; vehicle k reads
+    batch index k, ``twin.current.current_at``), in body axes
+    ν_c = [Rᵀ v_c ; 0] (``twin.hydro.body_current``), and each thruster's
+    axial inflow (ν − ν_c) A (m/s, positive when it moves the way it pushes)
+    of n vehicles: eta, nu (n, 6), R (n, 3, 3) NED←FRD, A (6, m) from
+    ``inflow_matrix``. Since a·(ω × r) = ω·(r × a), the inflow
+    a_i · (v_r + ω × r_i) is ν_r · [a_i ; r_i × a_i].
+    Returns v_c (n, 3), nu_c (n, 6), inflow (n, m)."""
     n, m = nu.shape[0], A.shape[1]
+    v_c = np.empty((n, 3))
     nu_c = np.empty((n, 6))
     inflow = np.empty((n, m))
     for k in range(n):
-        body_current(R[k], v_c[k if v_c.shape[0] > 1 else 0], nu_c[k])
+        current_at(kind, cparams, table, t, k, eta[k, :3], v_c[k])
+        body_current(R[k], v_c[k], nu_c[k])
         for j in range(m):
             s = 0.0
             for i in range(6):
                 s += (nu[k, i] - nu_c[k, i]) * A[i, j]
             inflow[k, j] = s
-    return nu_c, inflow
+    return v_c, nu_c, inflow
 
 
 def inflow_matrix(vehicle) -> np.ndarray:

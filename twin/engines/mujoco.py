@@ -34,7 +34,7 @@ import numba
 import numpy as np
 from numba import types
 
-from twin.current import SAMPLED, CurrentField, UniformCurrent, current_at
+from twin.current import CurrentField, UniformCurrent, current_at
 from twin.errors import DivergenceError, ModelError
 from twin.frames import FLIP, fossen_state_from_mujoco, mujoco_qpos_from_eta, mujoco_qvel_from_nu
 from twin.hydro import fluid_force, restoring
@@ -237,7 +237,6 @@ class MujocoEngine:
                        d.warning.number, _INSTABILITY_WARNINGS)
         self._scratch = np.zeros(SUBSTEP_SCRATCH)
         self._m_address, self._d_address = model._address, d._address
-        self._steady = (None, None)  # (field, its compiled form) of a field constant in time
         # The fleet's thrusters in ctrl order 0, 1, ...: a plain copy, no index.
         self._ctrl_in_order = bool(np.array_equal(self._ctrl.reshape(-1), np.arange(model.nu)))
         self.reset()
@@ -291,11 +290,8 @@ class MujocoEngine:
         time and the state)."""
         d = self.data
         t = d.time
-        field = self._steady[1] if self._steady[0] is self.current else self.current.compiled(t + (n + 1) * self.dt)
-        if field[0] != SAMPLED:  # constant in time: compiled once per field object
-            self._steady = (self.current, field)
         _, healthy = substeps(self._m_address, self._d_address, int(n), t, self.dt, self._bodies, self._dofs,
-                              *self._views, self._fp, *field, self._scratch)
+                              *self._views, self._fp, *self.current.compiled(t + (n + 1) * self.dt), self._scratch)
         if not healthy:
             raise DivergenceError(
                 f"MuJoCo twin diverged at t = {d.time:.3f} s (qpos {np.round(d.qpos, 3).tolist()}, "
