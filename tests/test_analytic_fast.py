@@ -1,7 +1,8 @@
 """The compiled analytic model against the Fossen equations written out in numpy.
 
 ``fossen_derivatives`` (kernels ``kinematics_into``, ``kinetics``) and
-``AnalyticEngine`` (kernel ``rk4``, quaternion state) are compared with
+``AnalyticEngine`` (kernel ``rk4``, quaternion state, blocks of ``LANES``
+vehicles one per vector lane) are compared with
 ``numpy_rhs`` below, an independent composition of
 Fossen 2021 Eqs. 2.18, 2.41, 3.46, 4.6 and §6.4, 10.3 on matrices; and every
 current field's compiled form with its ``velocity``.
@@ -13,7 +14,7 @@ import numpy as np
 import pytest
 
 from twin.current import BatchUniformCurrent, DepthProfileCurrent, GaussMarkovCurrent, UniformCurrent, current_at
-from twin.engines.analytic import AnalyticEngine, fossen_derivatives
+from twin.engines.analytic import LANES, AnalyticEngine, fossen_derivatives
 from twin.frames import kinematics, quaternion_from_euler, rotation_matrix
 from twin.hydro import coriolis_matrix, skew
 from twin.vehicle import load_vehicle
@@ -241,3 +242,51 @@ def test_state_accessors_are_copies(vehicle):
     eta[:] = 99.0
     np.testing.assert_array_equal(engine.eta[:, 0], [1.0, 1.0])
     assert engine.eta.flags.c_contiguous and engine.eta.shape == (2, 6)
+
+
+@pytest.mark.parametrize("n", [1, LANES - 1, LANES, 2 * LANES + 5])
+def test_a_batch_flies_each_vehicle_as_its_own_run(vehicle, n):
+    # rk4 steps the batch in blocks of LANES vehicles, one per vector lane,
+    # with a scalar tail for the last n mod LANES: every vehicle, whichever
+    # block and lane it lands in, and its own per-vehicle current (the lane's
+    # vehicle index), must fly exactly as a batch of one. The same IEEE
+    # operations in the same order in every lane (no fastmath): equal to the
+    # last bit, so no tolerance.
+    rng = np.random.default_rng(21)
+    eta0, nu0, _ = random_batch(rng, n, angle_range=np.pi)
+    thrust = rng.uniform(-4, 4, size=(n, 6))
+    v_c = rng.uniform(-0.1, 0.1, size=(n, 3))
+    batch = AnalyticEngine(vehicle, BatchUniformCurrent(v_c), n_vehicles=n, dt=0.01)
+    batch.reset(eta=eta0, nu=nu0)
+    batch.set_thrust(thrust)
+    batch.step(150)
+    assert batch.time == pytest.approx(1.5)
+    for v in range(n):
+        one = AnalyticEngine(vehicle, BatchUniformCurrent(v_c[v:v + 1]), n_vehicles=1, dt=0.01)
+        one.reset(eta=eta0[v], nu=nu0[v])
+        one.set_thrust(thrust[v:v + 1])
+        one.step(150)
+        np.testing.assert_array_equal(batch._x[v], one._x[0], err_msg=f"vehicle {v}")
+    if n > 1:  # the currents differ, so the vehicles do: the comparison is not of copies
+        assert np.abs(np.diff(batch.nu, axis=0)).max() > 1e-3
+
+
+def test_batch_trajectory_in_blocks_equals_plain_rk4(vehicle):
+    # Two full blocks and a tail against the numpy RK4 (as in
+    # test_engine_trajectory_equals_plain_rk4, the same tolerance: 300 steps
+    # of round-off on a damped system stay at the 1e-13 level).
+    rng = np.random.default_rng(5)
+    n = 2 * LANES + 3
+    eta0, nu0, _ = random_batch(rng, n, angle_range=np.pi)
+    thrust = rng.uniform(-4, 4, size=(n, 6))
+    current = CURRENTS["depth profile"]
+    engine = AnalyticEngine(vehicle, current, n_vehicles=n, dt=0.01)
+    engine.reset(eta=eta0, nu=nu0)
+    engine.set_thrust(thrust)
+    engine.step(300)
+    eta_ref, nu_ref = numpy_quaternion_rk4(vehicle, current, eta0, nu0, thrust @ vehicle.allocation_matrix.T, 0.01, 300)
+    eta = engine.eta
+    assert np.abs(eta - eta0).max() > 0.1
+    np.testing.assert_allclose(eta[:, :3], eta_ref[:, :3], rtol=0, atol=1e-11)
+    np.testing.assert_allclose(wrapped(eta[:, 3:] - eta_ref[:, 3:]), 0.0, atol=1e-11)
+    np.testing.assert_allclose(engine.nu, nu_ref, rtol=0, atol=1e-11)

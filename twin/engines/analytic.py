@@ -12,13 +12,17 @@ quaternions (``twin.frames.quaternion_kinematics_into``, Fossen 2021 Eqs.
 trigonometry in the right-hand side; q is renormalised after each step.
 η = [p ; Euler angles of R(q)] is what the engine reports.
 
-``kinetics`` is ν̇ of Eq. 5 (one vehicle); ``fossen_rhs`` the whole
-right-hand side; ``rk4`` advances a batch, vehicle by vehicle (they are
-independent), with the current of ``twin.current.current_at`` at each
-stage's time and position. ``fossen_derivatives`` gives (η̇, ν̇) in Euler
-angles (seed Eqs. 1–2, ``twin.frames.kinematics_into``) for tests and
-analysis. ``reference_solution`` integrates ``fossen_rhs`` with scipy's
-``solve_ivp`` (DOP853, tight tolerances) for the cross-check.
+``kinetics`` is ν̇ of Eq. 5 and ``fossen_rhs`` the whole right-hand side,
+both for a block of vehicles laid out one per lane: every per-vehicle array
+has a trailing lane axis (one vehicle = a block of one lane), and each
+kernel runs over the lanes in a loop of its own, so the compiler can step
+many vehicles per vector instruction. ``rk4`` advances a batch block by
+block (the vehicles are independent), ``LANES`` vehicles at a time, with the
+current of ``twin.current.current_at`` at each stage's time and position.
+``fossen_derivatives`` gives (η̇, ν̇) in Euler angles (seed Eqs. 1–2,
+``twin.frames.kinematics_into``) for tests and analysis.
+``reference_solution`` integrates ``fossen_rhs`` with scipy's ``solve_ivp``
+(DOP853, tight tolerances) for the cross-check.
 """
 
 from __future__ import annotations
@@ -26,6 +30,10 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+from numba.np.arrayobj import populate_array
 
 from twin.current import CurrentField, UniformCurrent, current_at
 from twin.errors import DivergenceError
@@ -49,45 +57,93 @@ def hydro_parameters(vehicle: Vehicle, M_inv: np.ndarray | None = None) -> tuple
 
 @numba.njit(cache=True, inline="always")
 def kinetics(t, position, R, nu, tau, vehicle, hp, kind, cparams, table, nu_dot, work):
-    """nu_dot (6,) = ν̇ of Fossen's Eq. 5 for one vehicle at time t (s), NED
-    position (3,) m, attitude R (3, 3) NED←FRD and ν (6,): τ (6,) the FRD
-    thruster wrench (N, N·m), ``vehicle`` its index in the batch (for
-    per-vehicle currents), ``hp`` = ``hydro_parameters``, the current's
-    compiled form (kind, cparams, table); ``work`` (KINETICS_SCRATCH,) scratch:
+    """nu_dot (6, m) = ν̇ of Fossen's Eq. 5 for a block of m vehicles, one
+    per lane l of the last axis, vehicle ``vehicle`` + l of the batch (for
+    per-vehicle currents): at time t (s), NED position (3, m) m, attitude R
+    (3, 3, m) NED←FRD and ν (6, m), under τ (6, m) the FRD thruster wrench
+    (N, N·m); ``hp`` = ``hydro_parameters``, the current's compiled form
+    (kind, cparams, table); ``work`` (KINETICS_SCRATCH, m) scratch:
 
-        ν̇ = M⁻¹ (τ − C_RB(ν)ν − g(η) − C_A(ν_r)ν_r − D(ν_r)ν_r + M_A ν̇_c)."""
+        ν̇ = M⁻¹ (τ − C_RB(ν)ν − g(η) − C_A(ν_r)ν_r − D(ν_r)ν_r + M_A ν̇_c).
+
+    Each kernel of ``twin.hydro`` runs over the lanes in a loop of its own:
+    the lanes are independent, so that loop is vectorised across vehicles."""
     M_RB, M_A, M_inv, D_L, D_Q, W, B, r_g, r_b = hp
     v_c, nu_c, c_rb, g, h, fwork, force = (work[0:3], work[3:9], work[9:15], work[15:21], work[21:27], work[27:39],
                                            work[39:45])
-    current_at(kind, cparams, table, t, vehicle, position, v_c)
-    body_current(R, v_c, nu_c)
-    coriolis(M_RB, nu, c_rb)
-    restoring(R[2], W, B, r_g, r_b, g)
-    fluid_force(nu, nu_c, M_A, D_L, D_Q, h, fwork)
+    m = nu.shape[1]
+    for l in range(m):
+        current_at(kind, cparams, table, t, vehicle + l, position[:, l], v_c[:, l])
+    for l in range(m):
+        body_current(R[:, :, l], v_c[:, l], nu_c[:, l])
+    for l in range(m):
+        coriolis(M_RB, nu[:, l], c_rb[:, l])
+    for l in range(m):
+        restoring(R[2, :, l], W, B, r_g, r_b, g[:, l])
+    for l in range(m):
+        fluid_force(nu[:, l], nu_c[:, l], M_A, D_L, D_Q, h[:, l], fwork[:, l])
     for i in range(6):
-        force[i] = tau[i] - c_rb[i] - g[i] + h[i]
-    for i in range(6):
-        s = 0.0
-        for j in range(6):
-            s += M_inv[i, j] * force[j]
-        nu_dot[i] = s
+        for l in range(m):
+            force[i, l] = tau[i, l] - c_rb[i, l] - g[i, l] + h[i, l]
+    for l in range(m):
+        for i in range(6):
+            s = 0.0
+            for j in range(6):
+                s += M_inv[i, j] * force[j, l]
+            nu_dot[i, l] = s
 
 
-KINETICS_SCRATCH = 45  # floats of work space ``kinetics`` takes
-RHS_SCRATCH = 9 + KINETICS_SCRATCH  # floats of work space ``fossen_rhs`` takes
+KINETICS_SCRATCH = 45  # rows of work space ``kinetics`` takes (one column per lane)
 STATE = 13  # [p (3) ; q (4) ; ν (6)] per vehicle
-RK4_SCRATCH = 3 * STATE + RHS_SCRATCH  # floats of work space ``rk4`` takes
+LANES = 16  # vehicles ``rk4`` steps together: one block, one vector lane each
+# rk4's work space: LANES columns of [x ; x_stage ; acc ; k (STATE each) ; τ (6) ; R (9) ; kinetics' work]
+_X, _XS, _ACC, _K, _TAU, _R, _WORK = (0, STATE, 2 * STATE, 3 * STATE, 4 * STATE, 4 * STATE + 6, 4 * STATE + 15)
+RK4_SCRATCH = (_WORK + KINETICS_SCRATCH) * LANES  # floats of work space ``rk4`` takes
 
 
 @numba.njit(cache=True, inline="always")
-def fossen_rhs(t, x, tau, vehicle, hp, kind, cparams, table, x_dot, work):
-    """x_dot (13,) = [ṗ ; q̇ ; ν̇] of one vehicle at time t (s), x = [p ; q ;
-    ν] (13,): the quaternion kinematics (``quaternion_kinematics_into``) and
-    ``kinetics`` (its arguments as there); ``work`` (RHS_SCRATCH,) scratch."""
-    R = work[0:9].reshape((3, 3))
-    nu = x[7:13]
-    quaternion_kinematics_into(x, nu, R, x_dot)
-    kinetics(t, x[0:3], R, nu, tau, vehicle, hp, kind, cparams, table, x_dot[7:13], work[9:RHS_SCRATCH])
+def fossen_rhs(t, x, tau, vehicle, hp, kind, cparams, table, x_dot, R, work):
+    """x_dot (13, m) = [ṗ ; q̇ ; ν̇] of a block of m vehicles (lane l =
+    vehicle ``vehicle`` + l) at time t (s), x = [p ; q ; ν] (13, m): the
+    quaternion kinematics (``quaternion_kinematics_into``, lane by lane) and
+    ``kinetics`` (its arguments as there); R (3, 3, m) receives R(q)
+    NED←FRD, ``work`` (KINETICS_SCRATCH, m) is scratch."""
+    m = x.shape[1]
+    for l in range(m):
+        quaternion_kinematics_into(x[:, l], x[7:13, l], R[:, :, l], x_dot[:, l])
+    kinetics(t, x[0:3], R, x[7:13], tau, vehicle, hp, kind, cparams, table, x_dot[7:13], work)
+
+
+@intrinsic
+def _fixed_view(typingctx, a, start, shape):
+    """The C-contiguous view a[start : start + prod(shape)] of a 1-D
+    C-contiguous array, reshaped to ``shape`` (a tuple of constants at the
+    call): the strides are then constants of the compiled code, so LLVM sees
+    that the lanes of a block are distinct memory and vectorises across
+    them (numba's ``reshape`` leaves them as values it computes at run time).
+    No reference count, no bounds check: the caller keeps ``a`` alive and
+    large enough."""
+    if not (isinstance(a, types.Array) and a.ndim == 1 and a.layout == "C" and isinstance(shape, types.BaseTuple)):
+        return None
+    ndim = len(shape)
+    view = types.Array(a.dtype, ndim, "C")
+
+    def codegen(context, builder, sig, args):
+        src = context.make_array(sig.args[0])(context, builder, args[0])
+        out = context.make_array(view)(context, builder)
+        itemsize = context.get_constant(types.intp, context.get_abi_sizeof(context.get_data_type(a.dtype)))
+        dims = [context.cast(builder, d, ty, types.intp)
+                for d, ty in zip(cgutils.unpack_tuple(builder, args[2], ndim), shape)]
+        strides, step = [], itemsize
+        for d in reversed(dims):
+            strides.insert(0, step)
+            step = builder.mul(step, d)
+        start_ = context.cast(builder, args[1], sig.args[1], types.intp)
+        populate_array(out, data=builder.gep(src.data, [start_]), shape=dims, strides=strides, itemsize=itemsize,
+                       meminfo=None)
+        return out._getvalue()
+
+    return view(a, start, shape), codegen
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -97,33 +153,59 @@ def rk4(x, tau, t0, dt, steps, hp, kind, cparams, table, scratch):
     time. x ← x + dt/6 (k1 + 2 k2 + 2 k3 + k4), the stages at t, t + dt/2,
     t + dt/2, t + dt; then q ← q/|q|. ``scratch`` (RK4_SCRATCH,) is work space.
 
+    The batch goes in blocks of ``LANES`` vehicles: a block's states are
+    copied into ``scratch`` one vehicle per column, stepped ``steps`` times
+    there (a few kB, in the L1 cache) and copied back; within a block every
+    kernel runs over the lanes (``fossen_rhs``), vectorised across vehicles.
+
     Compiled without numba's reference counting (``_nrt=False``): the
     kernels are inlined, allocate nothing, and every array outlives the call,
     so the counts would only cost atomic operations on every view."""
+    if scratch.shape[0] < RK4_SCRATCH:
+        raise ValueError("rk4: scratch is smaller than RK4_SCRATCH")
     n = x.shape[0]
-    k, xs, acc = scratch[0:STATE], scratch[STATE:2 * STATE], scratch[2 * STATE:3 * STATE]
-    work = scratch[3 * STATE:RK4_SCRATCH]
+    xb = _fixed_view(scratch, _X * LANES, (STATE, LANES))
+    xsb = _fixed_view(scratch, _XS * LANES, (STATE, LANES))
+    accb = _fixed_view(scratch, _ACC * LANES, (STATE, LANES))
+    kb = _fixed_view(scratch, _K * LANES, (STATE, LANES))
+    taub = _fixed_view(scratch, _TAU * LANES, (6, LANES))
+    Rb = _fixed_view(scratch, _R * LANES, (3, 3, LANES))
+    workb = _fixed_view(scratch, _WORK * LANES, (KINETICS_SCRATCH, LANES))
     weight = (dt / 6, dt / 3, dt / 3, dt / 6)  # b_i dt
     offset = (dt / 2, dt / 2, dt, 0.0)  # c_(i+1) dt: the next stage's time and input step
     t = t0
-    for v in range(n):
-        xv, tv = x[v], tau[v]
+    for v0 in range(0, n, LANES):
+        m = min(LANES, n - v0)
+        xv, xs, acc, k, tv = xb[:, :m], xsb[:, :m], accb[:, :m], kb[:, :m], taub[:, :m]
+        R, work = Rb[:, :, :m], workb[:, :m]
+        for l in range(m):
+            for j in range(STATE):
+                xv[j, l] = x[v0 + l, j]
+            for j in range(6):
+                tv[j, l] = tau[v0 + l, j]
         t = t0
         for _ in range(steps):
             for j in range(STATE):
-                xs[j] = xv[j]
-                acc[j] = xv[j]
+                for l in range(m):
+                    xs[j, l] = xv[j, l]
+                    acc[j, l] = xv[j, l]
             t_stage = t
             for i in range(4):
-                fossen_rhs(t_stage, xs, tv, v, hp, kind, cparams, table, k, work)
+                fossen_rhs(t_stage, xs, tv, v0, hp, kind, cparams, table, k, R, work)
                 for j in range(STATE):
-                    acc[j] += weight[i] * k[j]
-                    xs[j] = xv[j] + offset[i] * k[j]
+                    for l in range(m):
+                        acc[j, l] += weight[i] * k[j, l]
+                        xs[j, l] = xv[j, l] + offset[i] * k[j, l]
                 t_stage = t + offset[i]
-            norm = 1.0 / np.sqrt(acc[3] * acc[3] + acc[4] * acc[4] + acc[5] * acc[5] + acc[6] * acc[6])
-            for j in range(STATE):
-                xv[j] = acc[j] * norm if 3 <= j < 7 else acc[j]
+            for l in range(m):
+                norm = 1.0 / np.sqrt(acc[3, l] * acc[3, l] + acc[4, l] * acc[4, l] + acc[5, l] * acc[5, l]
+                                     + acc[6, l] * acc[6, l])
+                for j in range(STATE):
+                    xv[j, l] = acc[j, l] * norm if 3 <= j < 7 else acc[j, l]
             t = t + dt
+        for l in range(m):
+            for j in range(STATE):
+                x[v0 + l, j] = xv[j, l]
     return t
 
 
@@ -161,12 +243,14 @@ def thruster_wrench(B_alloc, thrust, tau):
 
 @numba.njit(cache=True)
 def _euler_derivatives(t, eta, nu, tau, hp, kind, cparams, table, eta_dot, nu_dot):
-    """(η̇, ν̇) rows of ``fossen_derivatives``: η̇ = J(η) ν (``kinematics_into``), ν̇ = ``kinetics``."""
-    R, T = np.empty((3, 3)), np.empty((3, 3))
-    work = np.empty(KINETICS_SCRATCH)
-    for v in range(eta.shape[0]):
-        kinematics_into(eta[v], nu[v], R, T, eta_dot[v])
-        kinetics(t, eta[v, 0:3], R, nu[v], tau[v], v, hp, kind, cparams, table, nu_dot[v], work)
+    """(η̇, ν̇) rows of ``fossen_derivatives``: η̇ = J(η) ν (``kinematics_into``),
+    ν̇ = ``kinetics`` with the n vehicles as its lanes."""
+    n = eta.shape[0]
+    R, T = np.empty((3, 3, n)), np.empty((3, 3))
+    work = np.empty((KINETICS_SCRATCH, n))
+    for v in range(n):
+        kinematics_into(eta[v], nu[v], R[:, :, v], T, eta_dot[v])
+    kinetics(t, eta[:, 0:3].T, R, nu.T, tau.T, 0, hp, kind, cparams, table, nu_dot.T, work)
 
 
 def fossen_derivatives(t: float, eta: np.ndarray, nu: np.ndarray, tau: np.ndarray, vehicle: Vehicle,
@@ -186,9 +270,10 @@ def fossen_derivatives(t: float, eta: np.ndarray, nu: np.ndarray, tau: np.ndarra
 
 @numba.njit(cache=True)
 def _rhs_rows(t, x, tau, hp, kind, cparams, table, x_dot):
-    work = np.empty(RHS_SCRATCH)
-    for v in range(x.shape[0]):
-        fossen_rhs(t, x[v], tau[v], v, hp, kind, cparams, table, x_dot[v], work)
+    """x_dot (n, 13) = ``fossen_rhs`` of the rows of x (n, 13), the n vehicles as its lanes."""
+    n = x.shape[0]
+    R, work = np.empty((3, 3, n)), np.empty((KINETICS_SCRATCH, n))
+    fossen_rhs(t, x.T, tau.T, 0, hp, kind, cparams, table, x_dot.T, R, work)
 
 
 class AnalyticEngine:
