@@ -361,3 +361,34 @@ def test_warm_started_batch_equals_cold_allocations():
         assert got.converged.all() and np.array_equal(got.feasible, cold.feasible)
         np.testing.assert_allclose(got.thrust, cold.thrust, rtol=0, atol=1e-10)
     assert alloc._warm[3].any()
+
+
+def test_box_lp_max_is_the_linear_programme_optimum():
+    # Independent reference: scipy's HiGHS on the same programme (max c·f,
+    # lo ≤ f ≤ hi, a·f = 0 or |a·f| ≤ r, or unconstrained) on random
+    # instances; HiGHS solves to its default 1e-7 feasibility tolerance.
+    from scipy.optimize import linprog
+
+    from twin.control.allocation import box_lp_max
+
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        m = 6
+        c, a = rng.normal(size=m), rng.normal(size=m)
+        a[rng.random(m) < 0.2] = 0.0
+        lo, hi = -rng.uniform(0, 30, m), rng.uniform(0, 36, m)
+        r = [0.0, rng.uniform(0, 5)][trial % 2]
+        bounds = list(zip(lo, hi))
+        if trial % 3 == 0:
+            ref = linprog(-c, bounds=bounds, method="highs")
+            got = box_lp_max(c, lo, hi)
+        elif r == 0.0:
+            ref = linprog(-c, A_eq=a[None], b_eq=[0.0], bounds=bounds, method="highs")
+            got = box_lp_max(c, lo, hi, a)
+        else:
+            ref = linprog(-c, A_ub=np.stack([a, -a]), b_ub=[r, r], bounds=bounds, method="highs")
+            got = box_lp_max(c, lo, hi, a, r)
+        assert ref.status == 0
+        assert got == pytest.approx(max(-ref.fun, 0.0), rel=1e-7, abs=1e-6)
+    with pytest.raises(ParameterError, match=r"box_lp_max needs T_min ≤ 0 ≤ T_max on every thruster"):
+        box_lp_max(np.ones(2), np.array([0.5, -1.0]), np.ones(2))

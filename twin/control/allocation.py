@@ -700,20 +700,33 @@ class MissionVerdict:
     heave_N: float
 
 
-def _lp_max(c, lo, hi, A_eq=None, A_ub=None, b_ub=None) -> float:
-    """max c·f over lo ≤ f ≤ hi and the constraints (0 if infeasible), floored at 0."""
-    from scipy.optimize import linprog
+def box_lp_max(c, lo, hi, a=None, r: float = 0.0) -> float:
+    """max c·f over the box lo ≤ f ≤ hi (m,) subject to |a·f| ≤ r (r = 0: a·f = 0;
+    a None: no constraint), floored at 0, by its LP dual
 
-    res = linprog(-c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=None if A_eq is None else np.zeros(len(A_eq)),
-                  bounds=list(zip(lo, hi)), method="highs")
-    return max(float(-res.fun), 0.0) if res.status == 0 else 0.0
+        min over λ of  g(λ) = r |λ| + Σ_i max((c_i − λ a_i) lo_i, (c_i − λ a_i) hi_i),
+
+    convex and piecewise linear in λ, so its minimum lies at a kink:
+    λ = 0 or λ = c_i / a_i. Needs lo ≤ 0 ≤ hi (f = 0 feasible, so strong
+    duality holds and g is bounded below)."""
+    c, lo, hi = (np.asarray(x, dtype=float) for x in (c, lo, hi))
+    if np.any(lo > 0.0) or np.any(hi < 0.0):
+        raise ParameterError("box_lp_max needs T_min ≤ 0 ≤ T_max on every thruster (no thrust must be feasible)")
+    if a is None:
+        return max(float(np.maximum(c * lo, c * hi).sum()), 0.0)
+    a = np.asarray(a, dtype=float)
+    nz = a != 0.0
+    lam = np.concatenate([[0.0], c[nz] / a[nz]])[:, None]  # the kinks
+    d = c[None, :] - lam * a[None, :]
+    g = r * np.abs(lam[:, 0]) + np.maximum(d * lo, d * hi).sum(axis=1)
+    return max(float(g.min()), 0.0)
 
 
 def mission_capability(B, k, T_min, T_max, requirements: MissionRequirements) -> MissionVerdict:
     """Whether one vehicle (k (m,), limits (m,)) can still do its mission.
 
     Three linear programmes over the commanded thrust f ∈ [T_min, T_max],
-    w = B diag(k) f:
+    w = B diag(k) f (``box_lp_max``):
       surge = max X  s.t. N = 0 (the vehicle must not spin while driving);
       yaw   = min(max N, max −N) (it must turn both ways);
       heave = max Z  s.t. |K| ≤ roll_tolerance (Z > 0 is down in FRD).
@@ -735,9 +748,9 @@ def mission_capability(B, k, T_min, T_max, requirements: MissionRequirements) ->
     X, Z, K, N = B_k[0], B_k[2], B_k[3], B_k[5]
     if not np.any(np.abs(B_k).sum(axis=0) * np.maximum(np.abs(lo), np.abs(hi)) > 0):
         return MissionVerdict(False, "no thrust left on any thruster: stop and float up", 0.0, 0.0, 0.0)
-    surge = _lp_max(X, lo, hi, A_eq=N[None, :])
-    yaw = min(_lp_max(N, lo, hi), _lp_max(-N, lo, hi))
-    heave = _lp_max(Z, lo, hi, A_ub=np.stack([K, -K]), b_ub=np.full(2, req.roll_tolerance_Nm))
+    surge = box_lp_max(X, lo, hi, N)
+    yaw = min(box_lp_max(N, lo, hi), box_lp_max(-N, lo, hi))
+    heave = box_lp_max(Z, lo, hi, K, req.roll_tolerance_Nm)
     short = []
     if surge < req.surge_N:
         short.append(f"surge {surge:.2f} N with balanced yaw < {req.surge_N:.2f} N needed")
