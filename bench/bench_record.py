@@ -107,26 +107,83 @@ def run(steps: int, recorder: Recorder | None, seed: int = 7) -> tuple[float, fl
     return time.perf_counter() - start, time.process_time() - cpu0, in_recorder
 
 
+def noisy_series(steps: int, seed: int = 7) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Times (s) and (steps, *shape) arrays of every standard series, noisy, the fault diagnosed from step steps // 2."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(steps) * CONTROL_DT
+    series = {k: rng.normal(m, 0.05, (steps, 6)) for k, m in (("nu", 0.0), ("tau", 0.0), ("command", 0.2), ("thrust_N", 5.0),
+                                                             ("voltage_V", 12.5), ("current_A", 0.35), ("speed_rps", 17.0),
+                                                             ("typicality", 0.85), ("effectiveness", 1.0))}
+    series["eta"] = np.column_stack([0.15 * t, 80 * np.sin(np.pi * 0.15 * t / 80), np.full(steps, 2.0),
+                                     rng.normal(0, 0.01, (steps, 3))])
+    series["diagnosis_class"] = np.zeros((steps, 6))
+    series["diagnosis_class"][steps // 2:, 2] = FAULT_KINDS.index("entwined")
+    series.update({k: rng.normal(0, 0.3, steps) for k in ("cross_track_error_m", "heading_ref_rad", "fuzzy_output")})
+    series["current_mps"] = np.tile([0.03, 0.02, 0.0], (steps, 1))
+    return t, series
+
+
 def recorder_alone(steps: int, path: Path, flush_every: int, seed: int = 7) -> tuple[float, float]:
     """The recorder without the physics: (wall, process CPU) to append ``steps`` noisy steps
     of every standard series and close. Includes building each step's dict (row views)."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(steps) * CONTROL_DT
-    six = {k: rng.normal(m, 0.05, (steps, 6)) for k, m in (("nu", 0.0), ("tau", 0.0), ("command", 0.2), ("thrust_N", 5.0),
-                                                          ("voltage_V", 12.5), ("current_A", 0.35), ("speed_rps", 17.0),
-                                                          ("typicality", 0.85))}
-    six["eta"] = np.column_stack([0.15 * t, 80 * np.sin(np.pi * 0.15 * t / 80), np.full(steps, 2.0), rng.normal(0, 0.01, (steps, 3))])
-    six["diagnosis_class"] = np.zeros((steps, 6))
-    one = {k: rng.normal(0, 0.3, steps) for k in ("cross_track_error_m", "heading_ref_rad", "fuzzy_output")}
-    current = np.tile([0.03, 0.02, 0.0], (steps, 1))
+    t, series = noisy_series(steps, seed)
     wall0, cpu0 = time.perf_counter(), time.process_time()
     with Recorder(path, model=load_model(DEFAULT_MJCF), recording_id="bench-alone", flush_every=flush_every) as rec:
         for i in range(steps):
-            values = {k: v[i] for k, v in six.items()}
-            values.update({k: v[i] for k, v in one.items()})
-            values["current_mps"] = current[i]
-            rec.append(t[i], values)
+            rec.append(t[i], {k: v[i] for k, v in series.items()})
     return time.perf_counter() - wall0, time.process_time() - cpu0
+
+
+def steps_or_blocks(t, series, path: Path, flush_every: int, block: int | None) -> dict[str, float]:
+    """Wall seconds inside one recorder fed the given steps one ``append`` each (block None) or
+    ``append_block`` of ``block`` steps each: ``append`` (the calls, flushes included), ``flush``
+    (the flushes alone, the one in close included) and ``close``. The step dicts and the blocks
+    are built before the clock starts (in a run they come from the loop)."""
+    if block is None:
+        batches = [(t[i], {k: v[i] for k, v in series.items()}) for i in range(len(t))]
+    else:
+        batches = [(t[i:i + block], {k: v[i:i + block] for k, v in series.items()}) for i in range(0, len(t), block)]
+    rec = Recorder(path, model=load_model(DEFAULT_MJCF), recording_id="bench-block", flush_every=flush_every)
+    rec.log_scene(np.column_stack([t, sine_path(0.15 * t)[0], np.full_like(t, 2.0)])[::10], [], 2.0)
+    rec.append(0.0, {k: v[0] for k, v in series.items()})  # outside the clock: the first flush's one-off costs
+    rec.flush()
+    flush, spent = rec.flush, [0.0]
+
+    def timed_flush():
+        f0 = time.perf_counter()
+        flush()
+        spent[0] += time.perf_counter() - f0
+
+    rec.flush = timed_flush
+    feed = rec.append if block is None else rec.append_block
+    a0 = time.perf_counter()
+    for times, values in batches:
+        feed(times, values)
+    a1 = time.perf_counter()
+    rec.close()
+    return {"append": a1 - a0, "flush": spent[0], "close": time.perf_counter() - a1}
+
+
+def compare_blocks(steps: int, flush_every: int, block: int, repeat: int, tmp: Path) -> None:
+    """Print the recorder's per-step cost fed by ``append`` (the baseline, measured here) and by
+    ``append_block``, best of ``repeat`` alternating rounds (shared cores are noisy)."""
+    t, series = noisy_series(steps)
+    t = t + CONTROL_DT  # after the warm-up step at 0
+    best: dict[str, dict[str, float]] = {}
+    for r in range(repeat):
+        for name, size in (("append", None), (f"append_block({block})", block)):
+            got = steps_or_blocks(t, series, tmp / f"{r}-{size}.rrd", flush_every, size)
+            total = got["append"] + got["close"]
+            if name not in best or total < best[name]["append"] + best[name]["close"]:
+                best[name] = got
+    print(f"recorder fed {steps} steps of {len(series)} series (flush_every {flush_every}, no physics; best of {repeat}):")
+    for name, got in best.items():
+        total = got["append"] + got["close"]
+        print(f"  {name:24s} {total / steps * 1e6:7.2f} µs/step in the recorder: "
+              f"{(got['append'] - got['flush'] + got['close']) / steps * 1e6:6.2f} buffering + close, "
+              f"{got['flush'] / steps * 1e6:6.2f} flushing (send_columns)")
+    step_cost, block_cost = ((g["append"] + g["close"]) / steps for g in best.values())
+    print(f"  ratio append_block / append {block_cost / step_cost:.3f}")
 
 
 def main() -> None:
@@ -134,7 +191,14 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=55_000, help="control steps at 10 Hz (default 55,000 = 5,500 s)")
     parser.add_argument("--flush-every", type=int, default=500)
     parser.add_argument("--keep", type=Path, default=None, help="write the recording here instead of a temporary file")
+    parser.add_argument("--block", type=int, default=100, help="steps per append_block in the comparison (default 100)")
+    parser.add_argument("--repeat", type=int, default=3, help="rounds of the append/append_block comparison (best kept)")
+    parser.add_argument("--blocks-only", action="store_true", help="only the append/append_block comparison")
     args = parser.parse_args()
+    if args.blocks_only:
+        with tempfile.TemporaryDirectory() as tmp:
+            compare_blocks(args.steps, args.flush_every, args.block, args.repeat, Path(tmp))
+        return
 
     base_s, base_cpu, _ = run(args.steps, None)
     with tempfile.TemporaryDirectory() as tmp:
@@ -148,6 +212,7 @@ def main() -> None:
         with_s, with_cpu, rec_s = run(args.steps, rec)
         size_mb = path.stat().st_size / 1e6
         alone_s, alone_cpu = recorder_alone(args.steps, Path(tmp) / "alone.rrd", args.flush_every)
+        compare_blocks(args.steps, args.flush_every, args.block, args.repeat, Path(tmp))
     rec_total = rec_s + setup_s
     print(f"steps                      {args.steps} ({args.steps * CONTROL_DT:.0f} s simulated at 10 Hz)")
     print(f"loop without recording     {base_s:8.2f} s (baseline, MuJoCo twin, {SUBSTEPS} physics steps per control step)")

@@ -279,3 +279,31 @@ def test_a_rejected_step_does_not_fix_a_new_keys_shape(tmp_path):
         rec.append(0.0, {"battery": np.zeros(3)})  # the rejected step's (2,) is not its shape
         with pytest.raises(DataError, match=r"values\['battery'\] has shape \(2,\); it had \(3,\) before"):
             rec.append(0.1, {"battery": np.zeros(2)})
+
+
+def test_a_step_with_the_keys_of_the_step_before_keeps_appends_rules(tmp_path):
+    """The same keys as the step before take a shorter path: it must reject what append rejects
+    and leave nothing of a rejected step behind."""
+    path = tmp_path / "same.rrd"
+    bad = [
+        ({"eta": np.ones(1), "fuzzy_output": 0.5}, r"values\['eta'\] has shape \(1,\); it had \(6,\) before"),  # broadcasts
+        ({"eta": np.full(6, 7.0), "fuzzy_output": np.array([0.5])}, r"values\['fuzzy_output'\] has shape \(1,\); it had"),
+        ({"eta": np.full(6, 7.0), "fuzzy_output": "x"}, r"values\['fuzzy_output'\] = 'x' is not numeric"),
+        ({"eta": np.full(6, 7.0), "fuzzy_output": np.array("x")}, r"values\['fuzzy_output'\] = .* is not numeric"),
+        ({"eta": np.array(list("abcdef")), "fuzzy_output": 0.5}, r"values\['eta'\] = .* is not numeric"),
+    ]
+    with Recorder(path, model=SCENE, recording_id="same") as rec:
+        k = 0
+        for values, message in bad:
+            for _ in range(2):  # the second one goes the short way, and so does the bad one after it
+                rec.append(0.1 * k, {"eta": np.full(6, float(k)), "fuzzy_output": np.float64(k)})
+                k += 1
+            with pytest.raises(DataError, match=message):
+                rec.append(0.1 * k, values)
+            rec.append(0.1 * k, {"fuzzy_output": -1.0})  # the rejected step's eta, written first, must not show
+            k += 1
+    rows = rows_by_entity(path)
+    fuzzy = sorted((dict(r)["step"], dict(r)["Scalars:scalars"][0]) for r in rows[("/control/fuzzy_output", False)])
+    assert fuzzy == [(j, -1.0 if j % 3 == 2 else float(j)) for j in range(k)]
+    euler = sorted(dict(r)["step"] for r in rows[("/state/euler_rad", False)])
+    assert euler == [j for j in range(k) if j % 3 != 2]

@@ -3,6 +3,7 @@ carries across flushes."""
 
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -18,7 +19,7 @@ from twin.record.events import event_columns
 from twin.record.live import grpc_sink
 from twin.record.scene import path_and_obstacles, scene_bounds, vehicle_geometry, vehicle_static
 from twin.record.series import (Buffer, check_block, derived_columns, other_series_names, scalar_columns, series_names,
-                                write_block, write_step)
+                                step_plan, write_block, write_planned, write_step)
 from twin.result import Event
 from twin.vehicle import load_model
 
@@ -122,6 +123,8 @@ class Recorder:
         self._last_position: np.ndarray | None = None  # trail continuity across flushes
         self._last_class: np.ndarray | None = None  # diagnosis changes across flushes
         self._events: list[tuple[float, int, Event]] = []
+        self._plan_keys: tuple | None = None  # the keys of the last step appended, in order ...
+        self._plan: list = []  # ... and their buffers (series.step_plan)
         self._named: set[str] = set()
         self._closed = False
         self._bounds: np.ndarray | None = None  # scene corners from log_scene
@@ -176,9 +179,14 @@ class Recorder:
         """
         self._check_open("append")
         t = float(time_s)
-        if not t >= self._last_time or not np.isfinite(t):
+        if not t >= self._last_time or not math.isfinite(t):
             raise DataError(f"append time_s={time_s!r} must be finite and not before the previous step ({self._last_time})")
-        write_step(self._buffers, self._count, values, self.flush_every, len(self.thruster_names))
+        keys = tuple(values)
+        # The keys of the step before, again: write through their buffers directly.
+        if keys != self._plan_keys or not write_planned(self._plan, self._count, values):
+            self._plan_keys = None
+            write_step(self._buffers, self._count, values, self.flush_every, len(self.thruster_names))
+            self._plan_keys, self._plan = keys, step_plan(self._buffers, keys)
         self._times[self._count] = t
         self._last_time = t
         self._count += 1

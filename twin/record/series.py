@@ -81,6 +81,30 @@ def write_step(buffers: dict[str, Buffer], i: int, values: dict, capacity: int, 
         raise
 
 
+def step_plan(buffers: dict[str, Buffer], keys: tuple[str, ...]) -> list[tuple[np.ndarray, np.ndarray, tuple]]:
+    """(data, present, shape) of each key's buffer, in the order of ``keys``: what ``write_planned`` uses."""
+    return [(buffers[key].data, buffers[key].present, buffers[key].shape) for key in keys]
+
+
+def write_planned(plan, i: int, values: dict) -> bool:
+    """Write one step whose keys are the plan's (same order) into row ``i``, when every value is an
+    ndarray of its key's shape or, for a scalar key, a float; False otherwise, the row perhaps half
+    written, for ``write_step`` to redo (it also owns the error messages)."""
+    try:
+        for (data, present, shape), value in zip(plan, values.values()):
+            kind = type(value)
+            if kind is np.ndarray:
+                if value.shape != shape:
+                    return False
+            elif shape or (kind is not np.float64 and kind is not float):
+                return False
+            data[i] = value
+            present[i] = True
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
 def _forget_step(buffers: dict[str, Buffer], i: int, created: list[str]) -> None:
     for buf in buffers.values():
         buf.present[i] = False
