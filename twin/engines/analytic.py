@@ -95,7 +95,7 @@ def kinetics(t, position, R, nu, tau, vehicle, hp, kind, cparams, table, nu_dot,
 
 KINETICS_SCRATCH = 45  # rows of work space ``kinetics`` takes (one column per lane)
 STATE = 13  # [p (3) ; q (4) ; ν (6)] per vehicle
-LANES = 16  # vehicles ``rk4`` steps together: one block, one vector lane each
+LANES = 32  # vehicles ``rk4`` steps together: one block, one vector lane each
 # rk4's work space: LANES columns of [x ; x_stage ; acc ; k (STATE each) ; τ (6) ; R (9) ; kinetics' work]
 _X, _XS, _ACC, _K, _TAU, _R, _WORK = (0, STATE, 2 * STATE, 3 * STATE, 4 * STATE, 4 * STATE + 6, 4 * STATE + 15)
 RK4_SCRATCH = (_WORK + KINETICS_SCRATCH) * LANES  # floats of work space ``rk4`` takes
@@ -171,8 +171,6 @@ def rk4(x, tau, t0, dt, steps, hp, kind, cparams, table, scratch):
     taub = _fixed_view(scratch, _TAU * LANES, (6, LANES))
     Rb = _fixed_view(scratch, _R * LANES, (3, 3, LANES))
     workb = _fixed_view(scratch, _WORK * LANES, (KINETICS_SCRATCH, LANES))
-    weight = (dt / 6, dt / 3, dt / 3, dt / 6)  # b_i dt
-    offset = (dt / 2, dt / 2, dt, 0.0)  # c_(i+1) dt: the next stage's time and input step
     t = t0
     for v0 in range(0, n, LANES):
         m = min(LANES, n - v0)
@@ -191,12 +189,16 @@ def rk4(x, tau, t0, dt, steps, hp, kind, cparams, table, scratch):
                     acc[j, l] = xv[j, l]
             t_stage = t
             for i in range(4):
+                # b_i dt and c_(i+1) dt (the next stage's time and input step) as
+                # expressions of i: a tuple indexed by i would be a switch in this loop.
+                weight = dt / 6 if i == 0 or i == 3 else dt / 3
+                offset = dt / 2 if i < 2 else (dt if i == 2 else 0.0)
                 fossen_rhs(t_stage, xs, tv, v0, hp, kind, cparams, table, k, R, work)
                 for j in range(STATE):
                     for l in range(m):
-                        acc[j, l] += weight[i] * k[j, l]
-                        xs[j, l] = xv[j, l] + offset[i] * k[j, l]
-                t_stage = t + offset[i]
+                        acc[j, l] += weight * k[j, l]
+                        xs[j, l] = xv[j, l] + offset * k[j, l]
+                t_stage = t + offset
             for l in range(m):
                 norm = 1.0 / np.sqrt(acc[3, l] * acc[3, l] + acc[4, l] * acc[4, l] + acc[5, l] * acc[5, l]
                                      + acc[6, l] * acc[6, l])
