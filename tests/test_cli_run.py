@@ -8,31 +8,14 @@ from pathlib import Path
 import pytest
 
 from twin.cli import main
+from short_scenario import SHORT, write_short
 
 REPO = Path(__file__).resolve().parents[1]
-SHORT = """
-seed = 2
-[simulation]
-engine = "analytic"
-time_limit_s = 40
-[initial]
-position_m = [0, 0, 2]
-[path]
-kind = "waypoints"
-depth_m = 2.0
-waypoints = [[0, 0], [4, 0]]
-[current]
-kind = "uniform"
-speed_mps = 0.03
-direction_deg = 45
-"""
 
 
 @pytest.fixture()
 def short(tmp_path):
-    p = tmp_path / "short.toml"
-    p.write_text(SHORT)
-    return p
+    return write_short(tmp_path)
 
 
 def test_run_json_has_the_documented_keys_and_a_valid_recording(short, tmp_path, capsys):

@@ -25,25 +25,10 @@ from twin.errors import DataError, InputError, ParameterError
 from twin.record import Recorder
 from twin.record.live import native_viewer_binary
 from twin.record.live import grpc_sink, spawn_viewer
+from short_scenario import write_short
 
 REPO = Path(__file__).resolve().parents[1]
 SCENE = REPO / "mjcf" / "scene.xml"
-SHORT = """
-seed = 2
-[simulation]
-engine = "analytic"
-time_limit_s = 40
-[initial]
-position_m = [0, 0, 2]
-[path]
-kind = "waypoints"
-depth_m = 2.0
-waypoints = [[0, 0], [4, 0]]
-[current]
-kind = "uniform"
-speed_mps = 0.03
-direction_deg = 45
-"""
 
 
 def free_port() -> int:
@@ -54,9 +39,7 @@ def free_port() -> int:
 
 @pytest.fixture()
 def short(tmp_path):
-    p = tmp_path / "short.toml"
-    p.write_text(SHORT)
-    return p
+    return write_short(tmp_path)
 
 
 @pytest.fixture()

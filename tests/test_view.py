@@ -12,19 +12,8 @@ from pathlib import Path
 import pytest
 
 from twin.cli.view import KEY_SPACE, _Keys
+from short_scenario import SHORT
 
-SHORT = """
-seed = 2
-[simulation]
-engine = "analytic"
-time_limit_s = 40
-[initial]
-position_m = [0, 0, 2]
-[path]
-kind = "waypoints"
-depth_m = 2.0
-waypoints = [[0, 0], [4, 0]]
-"""
 
 
 def twin(*argv, env=None, cwd=None, timeout=180):
