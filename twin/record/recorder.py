@@ -275,7 +275,7 @@ class Recorder:
             for columns in derived:
                 self._send(columns)
             for buf in self._buffers.values():
-                buf.present[:] = False
+                buf.present[:n] = False  # rows from n on were never written
             self._count = 0
         if self._events:
             events, self._events = self._events, []
