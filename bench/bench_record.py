@@ -7,7 +7,11 @@ thrusters, and telemetry, diagnosis and controller series of the standard
 shapes (with measurement noise, so the file size is that of real data, not
 of constants). It runs twice in this process: once without recording
 (baseline), once appending every step to a Recorder; the recorder's own time
-(append, add_event, close) is also summed inside the second loop.
+(append, add_event, close) is also summed inside the second loop. Then the
+baseline's steps are fed to a recorder alone, once by one ``append`` per step
+(the baseline of that comparison) and once by ``append_block`` of ``--block``
+steps, and the per-step cost of each (buffering, flushing) and their ratio
+are printed (``--blocks-only``: that comparison alone, on synthetic steps).
 
 Goal: a 5,500 s run at 10 Hz (55,000 steps) records in ≤ 15 % of a ~60 s
 run and the file is < 50 MB.
@@ -48,8 +52,10 @@ def sine_path(x):
     return 80 * np.sin(np.pi * x / 80), np.arctan(np.pi * np.cos(np.pi * x / 80))
 
 
-def run(steps: int, recorder: Recorder | None, seed: int = 7) -> tuple[float, float, float]:
+def run(steps: int, recorder: Recorder | None, seed: int = 7, keep: dict | None = None) -> tuple[float, float, float]:
     """Run the loop; return (wall time, process CPU time of all threads, wall time inside the recorder).
+    ``keep`` (a dict), if given, receives each series' values, a list of one copy per step (its
+    time is left out of both times).
 
     The CPU time includes Rerun's background threads (chunk batching, LZ4,
     file writes), which the in-recorder wall time does not see."""
@@ -60,7 +66,7 @@ def run(steps: int, recorder: Recorder | None, seed: int = 7) -> tuple[float, fl
     B_pinv = allocation(vehicle)
     rng = np.random.default_rng(seed)
     fault_step = steps // 3
-    in_recorder = 0.0
+    in_recorder = kept_s = 0.0
     cpu0 = time.process_time()
     start = time.perf_counter()
     for k in range(steps):
@@ -94,6 +100,11 @@ def run(steps: int, recorder: Recorder | None, seed: int = 7) -> tuple[float, fl
             "diagnosis_class": np.where(np.arange(6) == 2, FAULT_KINDS.index("entwined") if k >= fault_step + 20 else 0, 0),
             "typicality": np.clip(0.85 + rng.normal(0, 0.05, 6), 0, 1),
         }
+        if keep is not None:
+            k0 = time.perf_counter()
+            for key, value in values.items():
+                keep.setdefault(key, []).append(np.array(value, dtype=float))
+            kept_s += time.perf_counter() - k0
         if recorder is not None:
             r0 = time.perf_counter()
             recorder.append(t, values)
@@ -104,7 +115,7 @@ def run(steps: int, recorder: Recorder | None, seed: int = 7) -> tuple[float, fl
         r0 = time.perf_counter()
         recorder.close()
         in_recorder += time.perf_counter() - r0
-    return time.perf_counter() - start, time.process_time() - cpu0, in_recorder
+    return time.perf_counter() - start - kept_s, time.process_time() - cpu0 - kept_s, in_recorder
 
 
 def noisy_series(steps: int, seed: int = 7) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -164,10 +175,11 @@ def steps_or_blocks(t, series, path: Path, flush_every: int, block: int | None) 
     return {"append": a1 - a0, "flush": spent[0], "close": time.perf_counter() - a1}
 
 
-def compare_blocks(steps: int, flush_every: int, block: int, repeat: int, tmp: Path) -> None:
-    """Print the recorder's per-step cost fed by ``append`` (the baseline, measured here) and by
-    ``append_block``, best of ``repeat`` alternating rounds (shared cores are noisy)."""
-    t, series = noisy_series(steps)
+def compare_blocks(t, series, flush_every: int, block: int, repeat: int, tmp: Path) -> None:
+    """Print the recorder's per-step cost fed the steps (``t`` (k,) s, ``series`` (k, *shape) arrays)
+    by ``append`` (the baseline, measured here) and by ``append_block``, best of ``repeat``
+    alternating rounds (shared cores are noisy)."""
+    steps = len(t)
     t = t + CONTROL_DT  # after the warm-up step at 0
     best: dict[str, dict[str, float]] = {}
     for r in range(repeat):
@@ -176,7 +188,7 @@ def compare_blocks(steps: int, flush_every: int, block: int, repeat: int, tmp: P
             total = got["append"] + got["close"]
             if name not in best or total < best[name]["append"] + best[name]["close"]:
                 best[name] = got
-    print(f"recorder fed {steps} steps of {len(series)} series (flush_every {flush_every}, no physics; best of {repeat}):")
+    print(f"recorder fed {steps} steps of {len(series)} series (flush_every {flush_every}, no physics, best of {repeat}):")
     for name, got in best.items():
         total = got["append"] + got["close"]
         print(f"  {name:24s} {total / steps * 1e6:7.2f} µs/step in the recorder: "
@@ -197,10 +209,11 @@ def main() -> None:
     args = parser.parse_args()
     if args.blocks_only:
         with tempfile.TemporaryDirectory() as tmp:
-            compare_blocks(args.steps, args.flush_every, args.block, args.repeat, Path(tmp))
+            compare_blocks(*noisy_series(args.steps), args.flush_every, args.block, args.repeat, Path(tmp))
         return
 
-    base_s, base_cpu, _ = run(args.steps, None)
+    kept: dict[str, list] = {}
+    base_s, base_cpu, _ = run(args.steps, None, keep=kept)
     with tempfile.TemporaryDirectory() as tmp:
         path = args.keep or Path(tmp) / "bench.rrd"
         model = load_model(DEFAULT_MJCF)
@@ -212,7 +225,6 @@ def main() -> None:
         with_s, with_cpu, rec_s = run(args.steps, rec)
         size_mb = path.stat().st_size / 1e6
         alone_s, alone_cpu = recorder_alone(args.steps, Path(tmp) / "alone.rrd", args.flush_every)
-        compare_blocks(args.steps, args.flush_every, args.block, args.repeat, Path(tmp))
     rec_total = rec_s + setup_s
     print(f"steps                      {args.steps} ({args.steps * CONTROL_DT:.0f} s simulated at 10 Hz)")
     print(f"loop without recording     {base_s:8.2f} s (baseline, MuJoCo twin, {SUBSTEPS} physics steps per control step)")
@@ -229,6 +241,11 @@ def main() -> None:
           f" = {alone_cpu / base_cpu:.1%} of the baseline's CPU, {alone_cpu / GOAL_RUN_S:.1%} of a {GOAL_RUN_S:.0f} s run")
     print(f"file size                  {size_mb:8.2f} MB (goal < {GOAL_SIZE_MB:.0f} MB"
           + (f", scaled to 55,000 steps {size_mb * 55_000 / args.steps:.1f} MB)" if args.steps != 55_000 else ")"))
+
+    print("the loop's steps fed to a recorder alone, one append each against append_block:")
+    with tempfile.TemporaryDirectory() as tmp:
+        compare_blocks(np.arange(args.steps) * CONTROL_DT, {k: np.stack(v) for k, v in kept.items()}, args.flush_every,
+                       args.block, args.repeat, Path(tmp))
 
 
 if __name__ == "__main__":
