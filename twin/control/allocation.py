@@ -600,7 +600,7 @@ class Allocator:
     def plan_for(self, k, *, check: bool = True) -> AllocationPlan:
         """The plan for k (n, m): one row per distinct k, refactorised only when k changes."""
         k2 = (_as_float("effectiveness k", k) if check else k).reshape(-1, self.B.shape[1])
-        if self._plan is None or _rows_differ(k2, self._k):
+        if self._plan is None or rows_differ(k2, self._k):
             distinct, index = np.unique(k2, axis=0, return_inverse=True)
             plan = allocation_plan(self.B, distinct, self.weights)
             self._plan = replace(plan, index=index.ravel())
@@ -636,7 +636,7 @@ class Allocator:
 
 
 @numba.njit(cache=True)
-def _rows_differ(a, b):
+def rows_differ(a, b):
     """Whether two (n, m) arrays differ in shape or in any element."""
     if a.shape != b.shape:
         return True

@@ -309,7 +309,8 @@ def _monitor_sample(P, healthy, expect, gap_V, command, supply, voltage, current
     """One control step's sample (7, n), columns W_*, of n thrusters.
 
     The terminal voltage is the telemetry where finite, else the supply
-    (model) voltage. The expectation (n̂, î): ``expect`` EXPECT_STEADY the
+    (model) voltage: supply (n,), or (n / g,) for groups of g consecutive
+    thrusters on one bus (a vehicle's six). The expectation (n̂, î): ``expect`` EXPECT_STEADY the
     healthy steady state at the terminal voltage (``healthy`` the healthy
     effective parameters); EXPECT_GIVEN n_hat, i_hat of a healthy model run
     on the same commands; EXPECT_RESCALED those at the measured terminal
@@ -319,12 +320,14 @@ def _monitor_sample(P, healthy, expect, gap_V, command, supply, voltage, current
     status: 0 ok, 1 a command, inflow or voltage not finite or a voltage ≤ 0,
     2 an input whose size is not n."""
     n = sample.shape[1]
-    for x in (command, supply, voltage, current, speed, inflow, n_hat, i_hat, v_hat):
+    for x in (command, voltage, current, speed, inflow, n_hat, i_hat, v_hat):
         if x.size != n:
             return 2
+    if supply.size == 0 or n % supply.size:
+        return 2
     rescale = False
     for j in range(n):
-        volt = voltage[j] if math.isfinite(voltage[j]) else supply[j]
+        volt = voltage[j] if math.isfinite(voltage[j]) else supply[j * supply.size // n]
         if not (math.isfinite(command[j]) and math.isfinite(inflow[j]) and 0.0 < volt < math.inf):
             return 1
         sample[W_VOLTAGE, j] = volt
@@ -1018,7 +1021,8 @@ class Monitor:
     def update_arrays(self, t, command, supply_V, voltage_V, current_A, speed_rps, inflow_mps, expected_speed_rps,
                       expected_current_A, expected_voltage_V, expect=EXPECT_RESCALED) -> list[DiagnosisEvent]:
         """``update`` on inputs that already are (n,) float64 arrays (the
-        loop's; a size that is not n is a DataError), every one given, and
+        loop's; a size that is not n is a DataError; supply_V may also hold
+        one voltage per group of consecutive thrusters), every one given, and
         ``expect`` how the expectation is formed (``_monitor_sample``: the
         expected_* arrays are read only where it needs them)."""
         status, confirmed = _monitor_update(

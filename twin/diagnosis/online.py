@@ -62,10 +62,12 @@ class PfcmMonitor:
 
     def update(self, t: float, telemetry) -> list[Event]:
         tel, n = telemetry, self.n
-        supply = np.asarray(tel["supply_V"], dtype=float).reshape(-1)  # per vehicle, or one for all
-        if supply.size not in (1, n):
-            raise DataError(f"telemetry supply_V has {supply.size} values; expected one per vehicle ({n})")
-        supply = np.repeat(supply, 6) if supply.size == n else np.full(6 * n, supply[0])
+        supply = tel["supply_V"]  # per vehicle, or one for all
+        if type(supply) is not np.ndarray or supply.ndim != 1 or supply.size != n or supply.dtype != np.float64:
+            supply = np.asarray(supply, dtype=float).reshape(-1)
+            if supply.size not in (1, n):
+                raise DataError(f"telemetry supply_V has {supply.size} values; expected one per vehicle ({n})")
+            supply = np.full(n, supply[0]) if supply.size == 1 else supply
         if "expected_speed_rps" in tel and "expected_current_A" in tel:
             n_hat, i_hat = _flat(tel["expected_speed_rps"], n), _flat(tel["expected_current_A"], n)
             v_hat = tel.get("expected_voltage_V")
