@@ -30,22 +30,28 @@ def random_state(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarr
     return eta, nu, thrust
 
 
-def best_rate(step, n_vehicles: int, seconds: float, repeats: int) -> tuple[float, float]:
-    """Best of ``repeats`` timings of ``step(k)`` (k sized to ~``seconds``), by
-    the wall clock and by the process's CPU time: the machine is shared, so
-    the best run is the least disturbed one, and CPU time shows the figure
-    an idle machine would give."""
+def rates(step, n_vehicles: int, seconds: float, repeats: int) -> list[tuple[float, float]]:
+    """``repeats`` timings of ``step(k)`` (k sized to ~``seconds``) as
+    vehicle-steps/s by the wall clock and by the process's CPU time: the
+    machine is shared, so the best run is the least disturbed one, and CPU
+    time shows the figure an idle machine would give."""
     step(2)
     t0 = time.perf_counter()
     step(2)
     k = max(2, int(seconds / max((time.perf_counter() - t0) / 2, 1e-9)))
-    wall = cpu = 0.0
+    out = []
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()
         step(k)
-        wall = max(wall, k * n_vehicles / (time.perf_counter() - t0))
-        cpu = max(cpu, k * n_vehicles / max(time.process_time() - c0, 1e-9))
-    return wall, cpu
+        out.append((k * n_vehicles / (time.perf_counter() - t0), k * n_vehicles / max(time.process_time() - c0, 1e-9)))
+    return out
+
+
+def summary(runs: list[tuple[float, float]]) -> tuple[float, float, float, float]:
+    """(best wall, best CPU, spread wall, spread CPU) of timings: the spread
+    is 1 − worst/best, how far the disturbed runs fell below the best."""
+    wall, cpu = np.array(runs).T
+    return wall.max(), cpu.max(), 1 - wall.min() / wall.max(), 1 - cpu.min() / cpu.max()
 
 
 def make_current(kind: str, n: int, rng: np.random.Generator):
@@ -73,26 +79,28 @@ def main() -> None:
         for _ in range(k):
             mujoco.mj_step(model, raw)
 
-    rates = {}
+    runs: dict = {}
     for _ in range(2):  # interleaved rounds: a shared machine disturbs all figures alike
-        wall, cpu = best_rate(raw_step, 1, args.seconds, args.repeats)
-        rates["raw"] = max(rates.get("raw", (0, 0))[0], wall), max(rates.get("raw", (0, 0))[1], cpu)
+        runs.setdefault("raw", []).extend(rates(raw_step, 1, args.seconds, args.repeats))
         for n in (1, 64, 1024):
             eta, nu, thrust = random_state(rng, n)
             engine = AnalyticEngine(vehicle, make_current(args.current, n, rng), n_vehicles=n, dt=dt)
             engine.reset(eta=eta, nu=nu)
             engine.set_thrust(thrust)
-            wall, cpu = best_rate(engine.step, n, args.seconds, args.repeats)
-            rates[n] = max(rates.get(n, (0, 0))[0], wall), max(rates.get(n, (0, 0))[1], cpu)
-    base_wall, base_cpu = rates["raw"]
+            runs.setdefault(n, []).extend(rates(engine.step, n, args.seconds, args.repeats))
+    best = {key: summary(r) for key, r in runs.items()}
+    base_wall, base_cpu, spread_wall, spread_cpu = best["raw"]
     print(f"analytic engine, RK4, dt = {dt * 1e3:g} ms, {args.current} current (vehicle-steps/s; best of "
-          f"{2 * args.repeats}, wall clock and CPU time; ratio to raw mj_step of the same model, same run)")
-    print(f"  raw mj_step, Python loop: {base_wall:12,.0f} wall  {base_cpu:12,.0f} cpu   (baseline)")
+          f"{2 * args.repeats}, wall clock and CPU time, spread = 1 − worst/best; ratio to raw mj_step of the same "
+          f"model, same run)")
+    print(f"  raw mj_step, Python loop: {base_wall:12,.0f} wall  {base_cpu:12,.0f} cpu   (baseline)   "
+          f"spread {spread_wall:4.0%} wall {spread_cpu:4.0%} cpu")
     for n in (1, 64, 1024):
-        wall, cpu = rates[n]
+        wall, cpu, spread_wall, spread_cpu = best[n]
         print(f"  N = {n:5d}: {wall:12,.0f} wall  {cpu:12,.0f} cpu   ratio to raw mj_step: "
-              f"{wall / base_wall:6.2f} wall  {cpu / base_cpu:6.2f} cpu")
-    ratio = rates[1024][0] / base_wall
+              f"{wall / base_wall:6.2f} wall  {cpu / base_cpu:6.2f} cpu   "
+              f"spread {spread_wall:4.0%} wall {spread_cpu:4.0%} cpu")
+    ratio = best[1024][0] / base_wall
     verdict = "met" if ratio >= GOAL else "NOT met"
     print(f"goal ≥ {GOAL:g} × raw mj_step at N = 1024 (wall clock; aim {AIM:g} ×): {verdict} ({ratio:.2f} ×)")
 

@@ -290,3 +290,14 @@ def test_batch_trajectory_in_blocks_equals_plain_rk4(vehicle):
     np.testing.assert_allclose(eta[:, :3], eta_ref[:, :3], rtol=0, atol=1e-11)
     np.testing.assert_allclose(wrapped(eta[:, 3:] - eta_ref[:, 3:]), 0.0, atol=1e-11)
     np.testing.assert_allclose(engine.nu, nu_ref, rtol=0, atol=1e-11)
+
+
+def test_rk4_refuses_a_scratch_too_small_for_a_block(vehicle):
+    # rk4's block views have no bounds checks of their own: the size is checked once, up front.
+    from twin.engines.analytic import RK4_SCRATCH, hydro_parameters, rk4
+
+    x = np.zeros((3, 13))
+    x[:, 3] = 1.0
+    with pytest.raises(ValueError, match="RK4_SCRATCH"):
+        rk4(x, np.zeros((3, 6)), 0.0, 0.01, 1, hydro_parameters(vehicle), *UniformCurrent().compiled(),
+            np.zeros(RK4_SCRATCH - 1))

@@ -155,8 +155,11 @@ def rk4(x, tau, t0, dt, steps, hp, kind, cparams, table, scratch):
 
     The batch goes in blocks of ``LANES`` vehicles: a block's states are
     copied into ``scratch`` one vehicle per column, stepped ``steps`` times
-    there (a few kB, in the L1 cache) and copied back; within a block every
-    kernel runs over the lanes (``fossen_rhs``), vectorised across vehicles.
+    there (RK4_SCRATCH floats, small enough for the L1 data cache) and
+    copied back; within a block every kernel runs over the lanes
+    (``fossen_rhs``), vectorised across vehicles. The lanes do the same IEEE
+    operations in the same order as a block of one: a vehicle's trajectory
+    does not depend on the batch it flies in.
 
     Compiled without numba's reference counting (``_nrt=False``): the
     kernels are inlined, allocate nothing, and every array outlives the call,
