@@ -26,6 +26,7 @@ import time as wallclock
 
 import numpy as np
 
+from twin.control.allocation import rows_differ
 from twin.control.fuzzy import FuzzyController
 from twin.control.stack import ARRIVAL_RADIUS_M, ControlStack, StepInfo, current_and_inflow, inflow_matrix
 from twin.control.tuned import default_tuned_params, load_tuned_params
@@ -43,6 +44,7 @@ from twin.thruster import ThrusterBank, ThrusterParams
 from twin.vehicle import fleet_model, load_vehicle
 
 SURFACED_DEPTH_M = 0.3
+RECORD_BLOCK = 64  # control steps handed to a recorder at once (run_scenario)
 
 
 def make_engine(kind: str, model, vehicle, current, n: int, physics_dt: float, mjcf=None) -> Engine:
@@ -101,6 +103,7 @@ class ClosedLoop:
         self.k = np.ones((n, 6))
         self._inflow = inflow_matrix(self.vehicle)
         self.surfacing = np.zeros(n, dtype=bool)
+        self._any_surfacing = False
         self.last_command = np.zeros((n, 6))
         self._thrust = np.zeros((n, 6))
         self._onsets = [Event(f.onset_s, "fault_onset", THRUSTER_NAMES[f.thruster],
@@ -130,7 +133,7 @@ class ClosedLoop:
             telemetry.update(expected_speed_rps=h.speed_rps, expected_current_A=h.current_A,
                              expected_voltage_V=h.voltage_V)
         events += self.monitor.update(t, telemetry)
-        if (self.monitor.k != self.k).any():
+        if rows_differ(self.monitor.k, self.k):
             rows = np.flatnonzero(np.any(self.monitor.k != self.k, axis=1))
             for v in rows:
                 changed = np.flatnonzero(self.monitor.k[v] != self.k[v])
@@ -143,9 +146,10 @@ class ClosedLoop:
                 same = np.all(self.k == self.k[v], axis=1) & ~self.surfacing
                 if not verdict.capable and same.any():
                     self.surfacing |= same
+                    self._any_surfacing = True
                     events.append(Event(t, "surfacing", None, verdict.reason))
         info = self.stack.step(eta, nu, self.k, supply, inflow, self.dt, nu_c)
-        command = np.where(self.surfacing[:, None], 0.0, info.command) if self.surfacing.any() else info.command
+        command = np.where(self.surfacing[:, None], 0.0, info.command) if self._any_surfacing else info.command
         out = self.bank.step(t, self.dt, command, inflow)
         self.last_command = command
         self._thrust = out.thrust_N
@@ -192,16 +196,26 @@ def run_scenario(scenario, *, engine: str | None = None, recorder=None, time_lim
     if recorder is not None:
         recorder.log_scene(loop.path.xyz, loop.obstacles, loop.path.depth)
     logged: list[Event] = []
-    series: dict[str, list] = {name: [] for name in SERIES}
+    series: dict[str, list] = {name: [] for name in SERIES}  # per step, each value (1, ...): fresh arrays
     times: list[float] = []
     completed = surfaced = False
     t0 = wallclock.perf_counter()
     next_progress = 10.0
     e_abs_sum = 0.0  # Σ|e| so far, for the progress line's mean
+    handed = 0  # steps handed to the recorder so far
+
+    def hand_over():
+        """The steps not yet recorded go to the recorder as one block."""
+        nonlocal handed
+        if recorder is not None and handed < len(times):
+            recorder.append_block(np.asarray(times[handed:]),
+                                  {name: np.concatenate(series[name][handed:]) for name in SERIES})
+        handed = len(times)
 
     def emit(ev: Event):
         logged.append(ev)
         if recorder is not None:
+            hand_over()  # the event follows the steps before it
             recorder.add_event(ev)
 
     try:
@@ -210,13 +224,12 @@ def run_scenario(scenario, *, engine: str | None = None, recorder=None, time_lim
             row, info, events = loop.control()
             for ev in events:
                 emit(ev)
-            row = {name: value[0] for name, value in row.items()}  # fresh arrays each step: views suffice
             times.append(t)
             for name in SERIES:
                 series[name].append(row[name])
-            if recorder is not None:
-                recorder.append(t, row)
-            if loop.surfacing[0] and row["eta"][2] <= SURFACED_DEPTH_M:
+            if len(times) - handed >= RECORD_BLOCK:
+                hand_over()
+            if loop.surfacing[0] and row["eta"][0, 2] <= SURFACED_DEPTH_M:
                 surfaced = True
                 emit(Event(t, "surfaced", None, f"at the surface after {t:.1f} s"))
                 break
@@ -239,8 +252,14 @@ def run_scenario(scenario, *, engine: str | None = None, recorder=None, time_lim
                 if loop.time >= next_progress:
                     next_progress += 10.0
                     progress(loop.time, wallclock.perf_counter() - t0, e_abs_sum / len(times))
+        hand_over()
     except BaseException as exc:
-        # Ctrl-C, a divergence, any failure: hand what was simulated to the caller.
+        # Ctrl-C, a divergence, any failure: hand what was simulated to the
+        # caller, and to the recorder (unless it is what failed).
+        try:
+            hand_over()
+        except Exception:
+            pass
         result = _build_result(scenario, loop, times, series, logged, t0, completed, surfaced)
         if not isinstance(exc, KeyboardInterrupt) and _caused_by_interrupt(exc):
             # Ctrl-C inside compiled code reaches Python as a SystemError.
@@ -324,7 +343,8 @@ def run_batch_errors(scenario, *, n: int, current=None, fuzzy_means=None, time_l
 def _build_result(scenario, loop: ClosedLoop, times, series, logged, t0, completed, surfaced) -> RunResult:
     wall = wallclock.perf_counter() - t0
     result = RunResult(scenario=scenario.name, engine=loop.engine.name, seed=loop.seed, time_s=np.asarray(times),
-                       series={k: np.asarray(v) for k, v in series.items()}, events=list(logged))
+                       series={k: np.concatenate(v) if v else np.zeros(0) for k, v in series.items()},
+                       events=list(logged))
     result.metrics.update(run_metrics(result, wall, completed, surfaced))
     result.metrics["desired_path_length_m"] = float(loop.path.length)
     return result
