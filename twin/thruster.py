@@ -471,7 +471,7 @@ def _steady_omega(P, e, duty, V, va):
 
 
 @_njit
-def _healthy_command(P, T, V, va):
+def healthy_command(P, T, V, va):
     """Normalised command giving thrust T (N) in steady state at terminal voltage V,
     inflow va (healthy): n from |T| = K_T ρ D⁴ n² − K_T ρ D³ (sgn·va/J0_T) n, the
     duty from the torque balance K (dV − Kω)/R = Q + Q_c + B_v ω, the command from
@@ -495,7 +495,7 @@ def _healthy_command(P, T, V, va):
 
 
 @_njit
-def _check_inputs(V, x):
+def check_inputs(V, x):
     """0 if every supply voltage V is in (0, ∞) and every x finite; else 1 (V) or 2 (x)."""
     for i in range(V.size):
         if not (0.0 < V[i] < math.inf):
@@ -536,7 +536,7 @@ def _steady_states(P, eff, u, V, va):
     """Rows T, Q, n (r/s), I, V, ω (``STEADY_ROWS``) of the steady states of m thrusters (flat
     inputs), and a status: 0 ok, 1 a voltage not in (0, ∞), 2 a command not finite."""
     out = np.empty((6, u.size))
-    status = _check_inputs(V, u)
+    status = check_inputs(V, u)
     if status:
         return out, status
     for i in range(u.size):
@@ -585,13 +585,13 @@ def _steady_states_on_battery(P, bat, eff, u, va, tol, max_iter):
 
 @_njit
 def _commands_for_thrust(P, T, V, va):
-    """``_healthy_command`` of m thrusters; status as ``_steady_states`` (2: a thrust not finite)."""
+    """``healthy_command`` of m thrusters; status as ``_steady_states`` (2: a thrust not finite)."""
     out = np.empty(T.size)
-    status = _check_inputs(V, T)
+    status = check_inputs(V, T)
     if status:
         return out, status
     for i in range(T.size):
-        out[i] = _healthy_command(P, T[i], V[i], va[i])
+        out[i] = healthy_command(P, T[i], V[i], va[i])
     return out, 0
 
 
@@ -787,8 +787,8 @@ def fault_parameters(params: ThrusterParams, severities=None) -> dict:
 STEADY_ROWS = ("thrust_N", "torque_Nm", "speed_rps", "current_A", "voltage_V", "omega_rad_s")
 
 
-def _raise_for(status, supply_V, what):
-    """The error of a kernel's input status (see ``_check_inputs``)."""
+def raise_for_status(status, supply_V, what):
+    """The error of a kernel's input status (see ``check_inputs``)."""
     if status == 1:
         raise ParameterError(f"supply_V={supply_V!r} must be > 0 (volts at the thruster)")
     if status == 2:
@@ -808,7 +808,7 @@ def steady_state(params: ThrusterParams, command, supply_V, inflow_mps=0.0, seve
     shape = np.broadcast(u, V, va).shape
     eff = _effective_rows(params, severities, shape)
     rows, status = _steady_states(params._core, eff, *(_filled(x, shape).ravel() for x in (u, V, va)))
-    _raise_for(status, supply_V, "thruster command")
+    raise_for_status(status, supply_V, "thruster command")
     return {k: r.reshape(shape) for k, r in zip(STEADY_ROWS, rows)}
 
 
@@ -845,12 +845,12 @@ def thrust_limits(params: ThrusterParams, supply_V) -> tuple:
 
 def command_for_thrust(params: ThrusterParams, thrust_N, supply_V, inflow_mps=0.0):
     """Normalised command that gives ``thrust_N`` in steady state (healthy model,
-    closed-form inverse, ``_healthy_command``): speed from the thrust law, duty
+    closed-form inverse, ``healthy_command``): speed from the thrust law, duty
     from the torque balance, command from the duty law; saturated to [-1, 1]."""
     T, V, va = (np.asarray(x, dtype=float) for x in (thrust_N, supply_V, inflow_mps))
     shape = np.broadcast(T, V, va).shape
     u, status = _commands_for_thrust(params._core, *(_filled(x, shape).ravel() for x in (T, V, va)))
-    _raise_for(status, supply_V, "thrust_N")
+    raise_for_status(status, supply_V, "thrust_N")
     return u.reshape(shape)
 
 

@@ -39,7 +39,7 @@ surge, Y = N = 0 forces k5 f5 = k6 f6 and k3 f3 = k4 f4).
 
 ``allocate`` (and ``Allocator``, which caches the plan) solves both
 stages for n vehicles, one vehicle included, in one compiled loop
-(``_allocate_vehicles``): the cached pseudo-inverse A⁺ for the unconstrained
+(``allocate_vehicles``): the cached pseudo-inverse A⁺ for the unconstrained
 case and, where a limit is hit, the primal active-set method (Nocedal &
 Wright 2006, Alg. 16.3) for stage A (``_bounded_least_squares``) and stage B
 (``_least_norm``). The plan (pseudo-inverses per distinct k) is numpy.
@@ -398,7 +398,7 @@ def _deliver(B_k, rows, f, tau, wrench):
 
 
 @numba.njit(cache=True)
-def _allocate_vehicles(B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, row, tau, lo, hi, max_iter,
+def allocate_vehicles(B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, row, tau, lo, hi, max_iter,
                        warm_f, warm_side, warm):
     """Stages A and B (module docstring) for n vehicles: vehicle v uses plan
     row row[v] (B_k, A = Q^½ B_k, A⁺, E = S B_k and the free-set
@@ -474,9 +474,9 @@ def allocate(plan: AllocationPlan, tau, T_min, T_max, *, max_iter: int = 40) -> 
 
 
 def _solve(plan, row, tau, lo, hi, max_iter, warm, lead) -> AllocationResult:
-    """``_allocate_vehicles`` on the plan's arrays; warm = (f, side, warm)
+    """``allocate_vehicles`` on the plan's arrays; warm = (f, side, warm)
     of the previous stage A per vehicle; the result shaped lead + (·)."""
-    out = _allocate_vehicles(plan.B_k, plan.A, plan.A_pinv, plan.E, plan.sqrt_q, plan.rows, plan.free_A, plan.free_E,
+    out = allocate_vehicles(plan.B_k, plan.A, plan.A_pinv, plan.E, plan.sqrt_q, plan.rows, plan.free_A, plan.free_E,
                              plan.free_known, row, tau, lo, hi, max_iter, *warm)
     return _result(out, row.size, plan.A.shape[2], lead)
 
@@ -513,7 +513,7 @@ def _checked_request(plan, tau, T_min, T_max):
 
 
 def _result(out, n, m, lead) -> AllocationResult:
-    """AllocationResult of ``_allocate_vehicles``'s output, shaped lead + (·)."""
+    """AllocationResult of ``allocate_vehicles``'s output, shaped lead + (·)."""
     thrust, wrench, feasible, converged = out
     return AllocationResult(
         thrust=thrust.reshape(lead + (m,)),
@@ -580,7 +580,7 @@ def allocate_reference(B, tau, k, T_min, T_max, weights=PRIORITY_WEIGHTS) -> All
 
 
 class Allocator:
-    """A thin shell around ``_allocate_vehicles`` that keeps the
+    """A thin shell around ``allocate_vehicles`` that keeps the
     ``AllocationPlan`` for the current effectiveness, one row per distinct k
     (a batch under the same fault shares one), rebuilt when k changes (at a
     fault diagnosis; τ changes every control step). It also keeps each

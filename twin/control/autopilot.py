@@ -1,7 +1,7 @@
 """Autopilots: surge and sway speed, depth, roll, pitch and heading.
 
 One PID (speeds: PI) per degree of freedom for a batch of n vehicles
-(n = 1 included; one compiled loop, ``_autopilot_vehicles``), with the
+(n = 1 included; one compiled loop, ``autopilot_vehicles``), with the
 output in the FRD body wrench τ = [X Y Z K M N]. The
 setpoint row is [u_ref v_ref z_ref φ_ref θ_ref ψ_ref] (m/s, m/s, m NED depth,
 rad): entry i drives τ_i.
@@ -130,7 +130,7 @@ class AutopilotGains:
         object.__setattr__(self, "_shift", np.divide(weight, self.ki, out=np.zeros(6), where=has_i))
         object.__setattr__(self, "_ff_ref", np.where(has_i, 0.0, weight) + np.where(SPEED_AXES, self.d_lin, 0.0))
         object.__setattr__(self, "_ff_quad", np.where(SPEED_AXES, self.d_quad, 0.0))
-        # What the compiled step reads, one (7, 6) table (see _autopilot_vehicles).
+        # What the compiled step reads, one (7, 6) table (see autopilot_vehicles).
         object.__setattr__(self, "_table", np.array([getattr(self, name) for name in (
             "kp", "ki", "kd", "tau_max", "_shift", "_ff_ref", "_ff_quad")], dtype=float))
 
@@ -212,7 +212,7 @@ def _rates(eta, nu):
 
 
 @numba.njit(cache=True)
-def _autopilot_vehicles(gains, net_buoyancy, anti_windup, setpoint, eta, nu, integral, dt, setpoint_prev):
+def autopilot_vehicles(gains, net_buoyancy, anti_windup, setpoint, eta, nu, integral, dt, setpoint_prev):
     """τ (n, 6) and the new integral (n, 6) of n vehicles; per axis k
     (the module docstring): e = r − y (ν for u, v; η else; wrapped on φ, θ,
     ψ), I ← I + shift Δr, τ_u = τ_ff + K_p e + K_i I − K_d ẏ, τ = clip(τ_u,
@@ -286,7 +286,7 @@ def _rows_of(eta, arr, name):
 def _autopilot_step(gains, setpoint, eta, nu, integral, dt, setpoint_prev):
     """``autopilot_step`` of checked float (n, 6) arrays (setpoint_prev None:
     no setpoint change)."""
-    return _autopilot_vehicles(gains._table, gains.net_buoyancy, gains.anti_windup, setpoint, eta, nu, integral,
+    return autopilot_vehicles(gains._table, gains.net_buoyancy, gains.anti_windup, setpoint, eta, nu, integral,
                                float(dt), setpoint if setpoint_prev is None else setpoint_prev)
 
 

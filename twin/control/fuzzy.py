@@ -576,6 +576,13 @@ class FuzzyController:
         mamdani(_flat(e), _flat(e_dot), rows, widths, self.e_grid, self.e_dot_grid, self.out_grid, out_mfs, u)
         return np.negative(u, out=u)
 
+    def kernel_rows(self, means=None) -> tuple:
+        """What ``mamdani`` takes of this controller after the inputs:
+        (means, widths, e grid, ė grid, output grid, output MFs), for its own
+        means (None) or for mean rows (n, 14 or 21) that passed ``check_means``."""
+        rows, widths, out_mfs = (self._means, self._widths, self._out_mfs) if means is None else self._batch_rows(means)
+        return rows, widths, self.e_grid, self.e_dot_grid, self.out_grid, out_mfs
+
     def _batch_rows(self, means):
         """The rows ``mamdani`` takes for mean rows (n, 14 or 21): means and
         widths (n, 21), 14 columns completed with this controller's output

@@ -103,7 +103,7 @@ def ground_velocity_of(phi, theta, psi, u, v, w):
 
 # ------------------------------------------------------- the batch, compiled
 @numba.njit(cache=True)
-def _guide_vehicles(geo, p, v, guess, local, e_int, heading, crab, lookahead, kappa, done_distance,
+def guide_vehicles(geo, p, v, guess, local, e_int, heading, crab, lookahead, kappa, done_distance,
                     ahead, behind, jump):
     """Guidance of n vehicles: the projection, ė = n · ṗ, χ_d (less β_c when
     ``crab``), the ILOS rate (κ > 0) and the end test. Returns the rows
@@ -258,7 +258,7 @@ def _guide(path, p, v, station_guess, lookahead, kappa, e_int, heading, crab, do
     and heading (n,) or None, all finite); the fields are rows of one array."""
     local = station_guess is not None
     guess = station_guess if local else e_int  # unread when global
-    rows, done = _guide_vehicles(path.geometry, p, v, guess, local, e_int, e_int if heading is None else heading,
+    rows, done = guide_vehicles(path.geometry, p, v, guess, local, e_int, e_int if heading is None else heading,
                                  crab, lookahead, kappa, done_distance, ahead, behind, jump)
     return GuidanceOutput(rows[0], rows[1], rows[2], rows[3], rows[4], done, rows[5])
 

@@ -22,14 +22,14 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from twin.control.allocation import Allocator, MissionRequirements, _allocate_vehicles, mission_capability
-from twin.control.autopilot import Autopilot, _autopilot_vehicles, gains_from_vehicle
+from twin.control.allocation import Allocator, MissionRequirements, allocate_vehicles, mission_capability
+from twin.control.autopilot import Autopilot, autopilot_vehicles, gains_from_vehicle
 from twin.control.fuzzy import FuzzyController, mamdani
-from twin.control.guidance import LosGuidance, _guide_vehicles, ground_velocity_of
+from twin.control.guidance import LosGuidance, guide_vehicles, ground_velocity_of
 from twin.current import current_at
 from twin.errors import ParameterError
 from twin.hydro import body_current
-from twin.thruster import ThrusterParams, _check_inputs, _healthy_command, _raise_for, thrust_limits
+from twin.thruster import ThrusterParams, check_inputs, healthy_command, raise_for_status, thrust_limits
 
 SPEED_REFERENCES = ("ground", "water")
 # The mission ends when the guidance reaches the path's end (its station, the
@@ -83,10 +83,7 @@ class ControlStack:
         self._limits = {}  # rounded supply voltage → (lo, hi), each (6,)
         self._rows_key = self._rows = None  # the vehicles' voltage bins → their limit rows
         self.requirements = MissionRequirements.from_vehicle(vehicle)
-        f = self.fuzzy
-        rows = (f._means, f._widths, f._out_mfs) if self.fuzzy_means is None else f._batch_rows(self.fuzzy_means)
-        # What ``stack_step`` takes of the fuzzy controller: means, widths, the grids, the output MFs.
-        self._fuzzy_rows = (rows[0], rows[1], f.e_grid, f.e_dot_grid, f.out_grid, rows[2])
+        self._fuzzy_rows = self.fuzzy.kernel_rows(self.fuzzy_means)  # what ``stack_step`` takes of the fuzzy controller
         self._no_prev = np.zeros((n, 6))
         g = self.guidance
         self._mission = (self.speed, float(path.depth), self.speed_reference == "water", ARRIVAL_RADIUS_M)
@@ -142,7 +139,7 @@ class ControlStack:
             self._pilot_args, ap.integral, ap.setpoint_prev if have_prev else self._no_prev, have_prev,
             self._plan_args, lo, hi, self.allocator.max_iter, warm, self.params._core)
         e, e_dot, chi, d_chi, tau, command, setpoint, done, arrived, status = out
-        _raise_for(status, supply_V, "thrust_N")
+        raise_for_status(status, supply_V, "thrust_N")
         ap.setpoint_prev = setpoint
         return StepInfo(e, e_dot, chi, d_chi, tau, command, done, arrived)
 
@@ -161,17 +158,17 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, mission, guide, station, e_i
     pseudo-inverses A, E, known, plan row per vehicle); warm = (f, working
     set, warm) of the allocator's stage A.
 
-    Guidance (``_guide_vehicles`` on the kept station; station, e_int (Euler
+    Guidance (``guide_vehicles`` on the kept station; station, e_int (Euler
     over dt) and the latched done updated in place) → Δψ = −u of Table 1
     (``mamdani``) → ψ_d = ψ_path + Δψ and the speed setpoints of the speed
     reference (``water``: surge ``speed`` through the water, no sway; else
     the ground velocity along ψ_d in body axes; zero speed once done) →
-    autopilots (``_autopilot_vehicles``; integral updated in place) →
-    allocation (``_allocate_vehicles``, limits lo, hi (1, m) N) → the healthy
-    inverse thruster model at the supply voltage and inflow (``_healthy_command``).
+    autopilots (``autopilot_vehicles``; integral updated in place) →
+    allocation (``allocate_vehicles``, limits lo, hi (1, m) N) → the healthy
+    inverse thruster model at the supply voltage and inflow (``healthy_command``).
     Returns e, ė, ψ_d, Δψ (n,), τ, command, setpoint (n, 6), done (a copy of
     the latched flags), arrived (done within ``arrival_radius`` m of the
-    path) (n,) and the command status (0, or ``_check_inputs``' code)."""
+    path) (n,) and the command status (0, or ``check_inputs``' code)."""
     speed, depth, water, arrival_radius = mission
     geo, lookahead, kappa, crab, done_distance, ahead, behind, jump = guide
     f_means, f_widths, e_grid, e_dot_grid, y, out_mfs = fuzzy
@@ -184,7 +181,7 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, mission, guide, station, e_i
     for i in range(n):
         p[i, 0], p[i, 1] = eta[i, 0], eta[i, 1]
         v[i, 0], v[i, 1] = ground_velocity_of(eta[i, 3], eta[i, 4], eta[i, 5], nu[i, 0], nu[i, 1], nu[i, 2])
-    g, now_done = _guide_vehicles(geo, p, v, station, True, e_int, eta[:, 5].copy(), crab, lookahead, kappa,
+    g, now_done = guide_vehicles(geo, p, v, station, True, e_int, eta[:, 5].copy(), crab, lookahead, kappa,
                                   done_distance, ahead, behind, jump)
     e, e_dot, psi_path = g[0].copy(), g[1].copy(), g[2]
     u = np.empty(n)
@@ -207,21 +204,21 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, mission, guide, station, e_i
             setpoint[i, 1] = s * np.sin(chi[i] - eta[i, 5])
         setpoint[i, 2] = depth
         setpoint[i, 5] = chi[i]
-    tau, new_integral = _autopilot_vehicles(gains, net_buoyancy, anti_windup, setpoint, eta, nu_meas, integral, dt,
+    tau, new_integral = autopilot_vehicles(gains, net_buoyancy, anti_windup, setpoint, eta, nu_meas, integral, dt,
                                             setpoint_prev if have_prev else setpoint)
     integral[:, :] = new_integral
-    thrust = _allocate_vehicles(B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, plan_row, tau, lo, hi,
+    thrust = allocate_vehicles(B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, plan_row, tau, lo, hi,
                                 max_iter, warm_f, warm_side, warm_flag)[0]
     command = np.empty((n, thrust.shape[1]))
     V = np.empty(thrust.shape[1])
     status = 0
     for i in range(n):
         V[:] = supply_V[i]
-        status = max(status, _check_inputs(V, thrust[i]))
+        status = max(status, check_inputs(V, thrust[i]))
     if status == 0:
         for i in range(n):
             for j in range(thrust.shape[1]):
-                command[i, j] = _healthy_command(P, thrust[i, j], supply_V[i], inflow[i, j])
+                command[i, j] = healthy_command(P, thrust[i, j], supply_V[i], inflow[i, j])
     arrived = np.empty(n, dtype=np.bool_)
     for i in range(n):
         arrived[i] = done[i] and abs(e[i]) <= arrival_radius
