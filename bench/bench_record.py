@@ -192,8 +192,9 @@ def compare_blocks(t, series, flush_every: int, block: int, repeat: int, tmp: Pa
     for name, got in best.items():
         total = got["append"] + got["close"]
         print(f"  {name:24s} {total / steps * 1e6:7.2f} µs/step in the recorder: "
-              f"{(got['append'] - got['flush'] + got['close']) / steps * 1e6:6.2f} buffering + close, "
-              f"{got['flush'] / steps * 1e6:6.2f} flushing (send_columns)")
+              f"{(got['append'] - got['flush']) / steps * 1e6:6.2f} buffering, "
+              f"{got['flush'] / steps * 1e6:6.2f} flushing (send_columns), "
+              f"{got['close'] / steps * 1e6:6.2f} close (Rerun's encoding of what is left)")
     step_cost, block_cost = ((g["append"] + g["close"]) / steps for g in best.values())
     print(f"  ratio append_block / append {block_cost / step_cost:.3f}")
 
