@@ -63,8 +63,9 @@ def timed(scenario, args, **recorder_kw) -> tuple[float, float, float]:
     """(wall s, process CPU s, simulated s) of one run, the recorder's close included."""
     t0, c0 = time.perf_counter(), time.process_time()
     if recorder_kw:
-        with Recorder(model=load_model(scenario.mjcf), recording_id=f"{scenario.name}-bench",
-                      flush_every=scenario.recording.flush_every, **recorder_kw) as rec:
+        every = {} if scenario.recording.flush_every is None else {"flush_every": scenario.recording.flush_every}
+        with Recorder(model=load_model(scenario.mjcf), recording_id=f"{scenario.name}-bench", **every,
+                      **recorder_kw) as rec:
             result = run_scenario(scenario, recorder=rec, time_limit_s=args.time_limit)
     else:
         result = run_scenario(scenario, time_limit_s=args.time_limit)

@@ -90,3 +90,13 @@ def test_scenarios_are_frozen():
     s = parse_scenario({"path": {"kind": "sine"}})
     with pytest.raises(Exception):
         s.seed = 3
+
+
+def test_recording_flush_every_is_the_recorders_unless_given():
+    from twin.record.recorder import FLUSH_EVERY, Recorder
+
+    assert parse_scenario({"path": {"kind": "sine"}}).recording.flush_every is None
+    assert Recorder.__init__.__kwdefaults__["flush_every"] == FLUSH_EVERY
+    assert parse_scenario({"path": {"kind": "sine"}, "recording": {"flush_every": 300}}).recording.flush_every == 300
+    with pytest.raises(ScenarioError, match=r"\[recording\] flush_every must be an integer"):
+        parse_scenario({"path": {"kind": "sine"}, "recording": {"flush_every": 2.5}})

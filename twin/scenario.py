@@ -29,7 +29,8 @@ A scenario file (see ``scenarios/*.toml``)::
                   speed_reference = "ground" | "water" (see twin.run)
     [diagnosis]   kind = "oracle" | "pfcm" | "none" (fault-unaware: effectiveness
                   stays 1, the faults are still injected); latency_s
-    [recording]   enabled; out; flush_every
+    [recording]   enabled; out; flush_every (control steps between two writes
+                  of a file; unset: the recorder's default)
 """
 
 from __future__ import annotations
@@ -274,7 +275,7 @@ class DiagnosisSpec:
 class RecordingSpec:
     enabled: bool = True
     out: Path | None = None
-    flush_every: int = 500
+    flush_every: int | None = None  # None: twin.record.Recorder's default
 
 
 @dataclass(frozen=True)
@@ -431,7 +432,7 @@ def parse_scenario(data: dict, base: Path = SCENARIO_DIR, name: str = "scenario"
     recording = RecordingSpec(
         enabled=r.boolean("enabled", True),
         out=_file(base, r.string("out"), "[recording] out", must_exist=False) if r.has("out") else None,
-        flush_every=int(r.number("flush_every", 500, positive=True, integer=True)),
+        flush_every=int(r.number("flush_every", positive=True, integer=True)) if r.has("flush_every") else None,
     )
 
     return Scenario(

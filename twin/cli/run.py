@@ -115,8 +115,9 @@ def run(args) -> int:
             from twin.record import Recorder
             from twin.vehicle import load_model
 
+            every = {} if scenario.recording.flush_every is None else {"flush_every": scenario.recording.flush_every}
             with Recorder(rec_path, model=load_model(scenario.mjcf), recording_id=f"{scenario.name}-{seed}",
-                          flush_every=scenario.recording.flush_every, stream=url) as recorder:
+                          stream=url, **every) as recorder:
                 try:
                     result = run_scenario(scenario, engine=args.engine, recorder=recorder,
                                           time_limit_s=args.time_limit, progress=progress, seed=seed)

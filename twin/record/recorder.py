@@ -27,6 +27,7 @@ from twin.vehicle import load_model
 SCENE_CURRENT_MPS = 0.1  # m/s drawn as SCENE_CURRENT_SHARE of the scene's half-diagonal
 SCENE_CURRENT_SHARE = 0.3
 DEFAULT_SCENE_M = 10.0  # half-diagonal assumed before (or without) log_scene
+FLUSH_EVERY = 5000  # steps buffered before a write (a streaming recorder also writes every flush_interval_s)
 
 
 class Recorder:
@@ -77,7 +78,7 @@ class Recorder:
         model,
         recording_id: str,
         application_id: str = "twin",
-        flush_every: int = 2000,
+        flush_every: int = FLUSH_EVERY,
         thruster_names=THRUSTER_NAMES,
         force_scale: float = 0.01,
         current_scale: float = 10.0,
