@@ -76,7 +76,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenario", nargs="?", default="obstacles")
     ap.add_argument("--time-limit", type=float, help="simulated seconds (default: the whole scenario)")
-    ap.add_argument("--repeat", type=int, default=3, help="runs per variant; the best wall time is kept")
+    ap.add_argument("--repeat", type=int, default=8,
+                    help="runs per variant; the best wall time is kept (of 3 it moved by ±0.05 from run to run here)")
     args = ap.parse_args()
     scenario = load_scenario(args.scenario)
     run_scenario(scenario, time_limit_s=10.0)  # compile and warm up outside the timings
