@@ -31,8 +31,9 @@ B_GEOM = np.concatenate(
 F1, F2, F3, F4, F5, F6 = range(6)
 # The allocator's mathematics is tested under lexicographic heave, roll and
 # yaw priorities (1e6 against 1): every high-priority row then has a closed
-# form. The loop's own weights (PRIORITY_WEIGHTS, roll last) are tested where
-# they differ: test_the_loop_weights_put_roll_last.
+# form. The loop's own weights (PRIORITY_WEIGHTS: surge, roll, sway last) are
+# tested where they differ: test_the_loop_weights_leave_roll_to_the_restoring_moment
+# and test_the_loop_weights_buy_no_sway_with_roll.
 Q = np.array([1.0, 1.0, 1e6, 1e6, 0.0, 1e6])
 
 
@@ -329,22 +330,38 @@ def test_warm_started_saturated_steps_equal_cold_allocations():
     assert alloc._warm[0] is not plan and alloc._warm[0] is alloc.plan_for(np.ones((1, 6)))
 
 
-def test_the_loop_weights_put_roll_last():
+def test_the_loop_weights_leave_roll_to_the_restoring_moment():
     # F1 (a vertical thruster) lost: F2 alone gives heave with a roll moment.
-    # With roll last (PRIORITY_WEIGHTS) heave is met, the roll moment is left
-    # to the restoring moment and nothing else moves; under lexicographic roll
-    # the allocator cancels it with the horizontal thrusters' small roll arms,
-    # at the price of a huge sway force.
+    # With the loop's weights (PRIORITY_WEIGHTS) heave is met, the roll moment
+    # is left to the restoring moment and the horizontal thrusters stay all
+    # but idle (a sway force below 1 N buys back under 1 % of the roll); under
+    # lexicographic roll the allocator cancels it with the horizontal
+    # thrusters' small roll arms, at the price of a huge sway force.
     k = np.array([0.0, 1, 1, 1, 1, 1])
     tau = np.array([0.0, 0.0, 20.0, 0.0, 0.0, 0.0])
     loop = allocate(allocation_plan(B, k), tau, LO16, HI16)
     lexi = allocate(allocation_plan(B, k, Q), tau, LO16, HI16)
-    # Roll moment ≈ that of F2 alone (20 N × its 0.111 m arm); 1 %: the 1e-2
-    # roll weight still buys a little roll from the horizontal thrusters.
     assert loop.wrench[Z] == pytest.approx(20.0, abs=1e-3)
     assert loop.wrench[K] == pytest.approx(20 * B[K, F2], rel=1e-2)
-    np.testing.assert_allclose(loop.wrench[[X, Y, N]], 0.0, atol=1e-3)
+    np.testing.assert_allclose(loop.wrench[[X, N]], 0.0, atol=1e-3)
+    assert abs(loop.wrench[Y]) < 1.0
     assert abs(lexi.wrench[K]) < 0.01 and abs(lexi.wrench[Y]) > 100.0
+
+
+def test_the_loop_weights_buy_no_sway_with_roll():
+    # The rear pair (F5, F6) lost: two horizontal thrusters for surge, sway
+    # and yaw. The loop's weights meet yaw and surge and leave sway; with sway
+    # weighted like surge and roll below it (the earlier weights) the
+    # allocator yawed with the vertical thrusters' reaction torques, ±9.5 N of
+    # differential vertical thrust and a 2.1 N·m roll moment (about 50° against
+    # the 2.3 N·m/rad restoring moment), to free the front pair for sway.
+    k = np.array([1, 1, 1, 1, 0, 0.0])
+    tau = np.array([2.0, 1.0, 0.0, 0.0, 0.0, 0.1])
+    loop = allocate(allocation_plan(B, k), tau, LO16, HI16)
+    assert loop.wrench[[X, N]] == pytest.approx([2.0, 0.1], abs=1e-6)
+    assert abs(loop.wrench[K]) < 0.05 and abs(loop.thrust[F1] - loop.thrust[F2]) < 0.5
+    before = allocate(allocation_plan(B, k, np.array([1.0, 1.0, 1e6, 1e-2, 0.0, 1e6])), tau, LO16, HI16)
+    assert abs(before.wrench[K]) > 1.5  # the mechanism this guards against
 
 
 def test_warm_started_batch_equals_cold_allocations():

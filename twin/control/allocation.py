@@ -10,8 +10,8 @@ delivers k·f), find f in two stages:
   A. the best achievable wrench, weighted by priority,
         min ‖Q^½ (B diag(k) f − τ)‖²   s.t.  T_min ≤ f ≤ T_max,
      with Q = diag(q); the default q (``PRIORITY_WEIGHTS``, the one set the
-     loop uses) puts heave and yaw (1e6) before surge and sway (1) and roll
-     last (1e-2); an error of 1 N·m in yaw then costs as much as 1000 N in
+     loop uses) puts heave and yaw (1e6) before surge (1), roll (1e-3) and
+     sway (1e-4); an error of 1 N·m in yaw then costs as much as 1000 N in
      surge, which is lexicographic in practice;
   B. the least commanded thrust that delivers it,
         min ‖f‖²   s.t.  S B diag(k) f = S B diag(k) f_A,  T_min ≤ f ≤ T_max,
@@ -61,11 +61,19 @@ from twin.errors import ParameterError
 WRENCH_NAMES: tuple[str, ...] = ("X", "Y", "Z", "K", "M", "N")
 
 # q per wrench row [X Y Z K M N]: depth and heading first (the seed), then
-# surge and sway; roll last — with a vertical thruster lost, heave and roll
-# cannot both be met, and a tilt of a few degrees held by the restoring
-# moment beats trading sway force for roll moment; pitch is left to the
-# restoring moment (not independently actuated).
-PRIORITY_WEIGHTS = np.array([1.0, 1.0, 1e6, 1e-2, 0.0, 1e6])
+# surge, then roll, sway last; pitch is left to the restoring moment (not
+# independently actuated). Sway last: the seed's vehicle is heading-steered
+# (it commands no sway), so where two horizontal thrusters are lost and
+# surge, sway and yaw cannot all be met it keeps heading and way and drifts
+# sideways, which the heading correction takes back as it does the current.
+# Roll above sway: the vertical thrusters' propeller reaction torques are a
+# weak yaw actuator (5.8 mm per N), and with roll the cheaper of the two the
+# allocator bought sway by yawing with ±10 N of differential vertical thrust,
+# a roll moment of 2 N·m that the 2.3 N·m/rad restoring moment cannot hold
+# (with the rear pair lost, the vehicle rolled over and was lost). Roll
+# below surge: with a vertical thruster lost heave and roll cannot both be
+# met, and a tilt held by the restoring moment beats losing depth or way.
+PRIORITY_WEIGHTS = np.array([1.0, 1e-4, 1e6, 1e-3, 0.0, 1e6])
 
 # |T − τ| ≤ FEASIBLE_TOL · max(1, ‖τ‖∞) on the weighted rows counts as reproduced.
 FEASIBLE_TOL = 1e-9
