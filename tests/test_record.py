@@ -479,6 +479,8 @@ def test_bad_input_messages(tmp_path):
         rec.append(0.2, {"cross_track_error_m": 0.0})  # must not inherit the rejected step's eta
         with pytest.raises(DataError, match=r"time_s=-1.0 must be finite and not before the previous step"):
             rec.append(-1.0, {"eta": np.zeros(6)})
+        with pytest.raises(DataError, match=r"append time_s \(str\) must be a number of simulated seconds"):
+            rec.append("soon", {"eta": np.zeros(6)})
         with pytest.raises(DataError, match=r"values\['mode'\] = 'auto' is not numeric"):
             rec.append(0.2, {"mode": "auto"})
         with pytest.raises(DataError, match=r"log_scene path_points has shape \(5,\)"):

@@ -179,7 +179,10 @@ class Recorder:
         shape it had at its first step. No Rerun call happens here.
         """
         self._check_open("append")
-        t = float(time_s)
+        try:
+            t = float(time_s)
+        except (TypeError, ValueError):
+            raise DataError(f"append time_s ({type(time_s).__name__}) must be a number of simulated seconds") from None
         if not t >= self._last_time or not math.isfinite(t):
             raise DataError(f"append time_s={time_s!r} must be finite and not before the previous step ({self._last_time})")
         keys = tuple(values)
