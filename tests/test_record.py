@@ -483,6 +483,8 @@ def test_bad_input_messages(tmp_path):
             rec.append("soon", {"eta": np.zeros(6)})
         with pytest.raises(DataError, match=r"values\['mode'\] = 'auto' is not numeric"):
             rec.append(0.2, {"mode": "auto"})
+        with pytest.raises(DataError, match=r"values\['grid'\] = array\(\[\['a', 'b'\], \['c', 'd'\]\], dtype='<U1'\) is not numeric$"):
+            rec.append(0.2, {"grid": np.array([["a", "b"], ["c", "d"]])})
         with pytest.raises(DataError, match=r"log_scene path_points has shape \(5,\)"):
             rec.log_scene(np.zeros(5))
         with pytest.raises(DataError, match=r"log_scene obstacles must be finite \(x, y, radius\) rows"):

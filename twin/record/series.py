@@ -75,7 +75,9 @@ def write_step(buffers: dict[str, Buffer], i: int, values: dict, capacity: int, 
             buf.present[i] = True
     except (TypeError, ValueError):
         _forget_step(buffers, i, created)
-        raise DataError(f"append values[{key!r}] = {values[key]!r} is not numeric") from None
+        shown = " ".join(repr(values[key]).split())  # one line, however many dimensions
+        shown = shown if len(shown) <= 60 else shown[:57] + "..."
+        raise DataError(f"append values[{key!r}] = {shown} is not numeric") from None
     except DataError:
         _forget_step(buffers, i, created)
         raise
