@@ -16,8 +16,10 @@ vehicle floats up (seed §4); the run ends when it reaches the surface.
 ``ClosedLoop`` is the stateful shell; ``run_scenario`` builds one from a
 ``Scenario`` and returns a ``RunResult`` (named series, seed Eq. 18 metrics
 from ``twin.metrics``, events); ``run_batch_errors`` runs n vehicles and
-returns their figures. A recorder, if given, receives every control step as
-it happens, so an interrupted run leaves everything simulated so far.
+returns their figures. A recorder, if given, receives the control steps
+in blocks of ``RECORD_BLOCK`` as they happen, and every step before an
+event or a failure first, so an interrupted run leaves everything simulated
+so far.
 """
 
 from __future__ import annotations
