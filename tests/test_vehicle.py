@@ -113,3 +113,29 @@ def test_missing_coefficient_is_named(tmp_path):
     (tmp_path / "auv.xml").write_text(text)
     with pytest.raises(ModelError, match="quadratic_damping"):
         load_vehicle(tmp_path / "auv.xml")
+
+
+def test_load_model_compiles_once_and_hands_out_independent_copies(tmp_path):
+    import os
+    import shutil
+
+    from twin.vehicle import MJCF_DIR, load_model
+
+    for f in MJCF_DIR.glob("*.xml"):
+        shutil.copy(f, tmp_path / f.name)
+    for d in MJCF_DIR.iterdir():
+        if d.is_dir():
+            shutil.copytree(d, tmp_path / d.name)
+    a, b = load_model(tmp_path / "scene.xml"), load_model(tmp_path / "scene.xml")
+    assert a is not b
+    a.opt.timestep = 0.123
+    a.body_mass[1] = 99.0
+    assert b.opt.timestep != 0.123 and b.body_mass[1] != 99.0
+    assert load_model(tmp_path / "scene.xml").body_mass[1] == b.body_mass[1]
+    # A new version of the file is compiled anew (a changed time step in it).
+    auv = tmp_path / "auv.xml"
+    first = load_model(auv)
+    before = auv.stat().st_mtime_ns
+    auv.write_text(auv.read_text().replace('timestep="0.002"', 'timestep="0.004"'))  # same size
+    os.utime(auv, ns=(before + 10**9, before + 10**9))  # a later time even on a coarse clock
+    assert load_model(auv).opt.timestep == 0.004 and first.opt.timestep == 0.002

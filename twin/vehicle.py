@@ -8,6 +8,7 @@ gears. Everything is returned in Fossen's FRD frame.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,16 +33,30 @@ HYDRO_NUMERICS = {
 }
 
 
+_COMPILED: dict = {}  # (resolved path, mtime_ns, size) → the MjModel compiled from it
+
+
 def load_model(path: str | Path = DEFAULT_MJCF) -> mujoco.MjModel:
-    """Compile an MJCF file; a missing or malformed file is a one-line ModelError."""
+    """Compile an MJCF file; a missing or malformed file is a one-line ModelError.
+
+    Each file version (path, modification time, size) is compiled once per
+    process and every call returns its own copy (``mj_copyModel``: a
+    caller may change it, e.g. its time step, without touching another's).
+    A change to a file it includes is seen by the next process."""
     path = Path(path)
     if not path.is_file():
         raise ModelError(f"MJCF file {str(path)!r} not found; pass an existing .xml (default mjcf/scene.xml)")
-    try:
-        return mujoco.MjModel.from_xml_path(str(path))
-    except ValueError as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "unknown error"
-        raise ModelError(f"MJCF file {str(path)!r} does not compile: {first}") from None
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    model = _COMPILED.get(key)
+    if model is None:
+        try:
+            model = mujoco.MjModel.from_xml_path(str(path))
+        except ValueError as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else "unknown error"
+            raise ModelError(f"MJCF file {str(path)!r} does not compile: {first}") from None
+        _COMPILED[key] = model
+    return copy.copy(model)
 
 
 def read_numeric(model: mujoco.MjModel, name: str, size: int | None = None) -> np.ndarray:
@@ -186,8 +201,8 @@ def fleet_model(path: str | Path = DEFAULT_MJCF, n: int = 1) -> mujoco.MjModel:
         return model
     spec = mujoco.MjSpec.from_file(str(path))
     for i in range(1, int(n)):
-        copy = mujoco.MjSpec.from_file(str(path))
-        spec.worldbody.add_frame().attach_body(copy.body(VEHICLE_BODY), fleet_prefix(i), "")
+        other = mujoco.MjSpec.from_file(str(path))
+        spec.worldbody.add_frame().attach_body(other.body(VEHICLE_BODY), fleet_prefix(i), "")
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
     return spec.compile()
 
