@@ -49,15 +49,19 @@ class Capture:
             self.append(t, {k: v[j] for k, v in values.items()})
 
 
-def replay_steps(path, ops, flush_every):
+def replay(path, ops, flush_every):
+    """The captured calls into a new recorder: ("step", t, row) by ``append``, ("block", times, rows) by
+    ``append_block``."""
     with Recorder(path, model=SCENE, recording_id="replay", flush_every=flush_every) as rec:
         for op in ops:
             if op[0] == "scene":
                 rec.log_scene(*op[1], **op[2])
             elif op[0] == "event":
                 rec.add_event(op[1])
-            else:
+            elif op[0] == "step":
                 rec.append(op[1], op[2])
+            else:
+                rec.append_block(op[1], op[2])
     return path
 
 
@@ -84,18 +88,6 @@ def blocks(ops, max_size, seed):
             out.append(op)
     cut()
     return out
-
-
-def replay_blocks(path, ops, flush_every):
-    with Recorder(path, model=SCENE, recording_id="replay", flush_every=flush_every) as rec:
-        for op in ops:
-            if op[0] == "scene":
-                rec.log_scene(*op[1], **op[2])
-            elif op[0] == "event":
-                rec.add_event(op[1])
-            else:
-                rec.append_block(op[1], op[2])
-    return path
 
 
 # ------------------------------------------------------------------ reading
@@ -149,10 +141,10 @@ def run_ops():
 
 
 def test_blocks_record_what_steps_record(run_ops, tmp_path):
-    steps = rows_by_entity(replay_steps(tmp_path / "steps.rrd", run_ops, 2000))
+    steps = rows_by_entity(replay(tmp_path / "steps.rrd", run_ops, 2000))
     ops = blocks(run_ops, max_size=300, seed=1)
     assert max(len(op[1]) for op in ops if op[0] == "block") > 97  # blocks larger than the buffer below
-    path = replay_blocks(tmp_path / "blocks.rrd", ops, 97)
+    path = replay(tmp_path / "blocks.rrd", ops, 97)
     got = rows_by_entity(path)
     assert got.keys() == steps.keys()
     for key in steps:
@@ -161,12 +153,12 @@ def test_blocks_record_what_steps_record(run_ops, tmp_path):
     # The comparison is sharp: it sees one event filed a step early, and one value changed.
     first = next(i for i, op in enumerate(ops) if op[0] == "event")
     early = ops[:first - 1] + [ops[first], ops[first - 1]] + ops[first + 1:]
-    assert rows_by_entity(replay_blocks(tmp_path / "early.rrd", early, 97)) != steps
+    assert rows_by_entity(replay(tmp_path / "early.rrd", early, 97)) != steps
     j = next(i for i, op in enumerate(ops) if op[0] == "block" and len(op[1]) > 3)
     changed = {k: v.copy() for k, v in ops[j][2].items()}
     changed["voltage_V"][2, 1] += 1e-9
     ops[j] = ("block", ops[j][1], changed)
-    assert rows_by_entity(replay_blocks(tmp_path / "changed.rrd", ops, 97)) != steps
+    assert rows_by_entity(replay(tmp_path / "changed.rrd", ops, 97)) != steps
 
 
 def test_a_block_larger_than_the_buffer_spans_flushes(tmp_path):
@@ -206,9 +198,9 @@ def test_the_data_does_not_depend_on_the_flush_boundaries(tmp_path):
         ops.append(("step", 0.1 * i, row))
         if i == 130:
             ops.append(("event", Event(13.0, "fault_onset", "F5", "entwined")))
-    want = rows_by_entity(replay_steps(tmp_path / "fine.rrd", ops, 8))
-    assert rows_by_entity(replay_steps(tmp_path / "coarse.rrd", ops, 1000)) == want
-    assert rows_by_entity(replay_blocks(tmp_path / "blocks.rrd", blocks(ops, 40, seed=2), 1000)) == want
+    want = rows_by_entity(replay(tmp_path / "fine.rrd", ops, 8))
+    assert rows_by_entity(replay(tmp_path / "coarse.rrd", ops, 1000)) == want
+    assert rows_by_entity(replay(tmp_path / "blocks.rrd", blocks(ops, 40, seed=2), 1000)) == want
     marks = want[("/world/auv/mjcf/thrusters", False)]
     assert sorted(dict(r)["step"] for r in marks) == [0, 120]  # normal from the first step, then the change
     (text,) = [dict(r)["TextLog:text"][0] for r in want[("/events/diagnosis", False)]]
