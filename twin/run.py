@@ -13,11 +13,15 @@ When the diagnosed effectiveness leaves no way to do the mission
 (``mission_capability``), the stack stops the thrusters and the buoyant
 vehicle floats up (seed §4); the run ends when it reaches the surface.
 
-``ClosedLoop`` is the stateful shell; ``run_scenario`` builds one from a
-``Scenario`` and returns a ``RunResult`` (named series, seed Eq. 18 metrics
-from ``twin.metrics``, events); ``run_batch_errors`` runs n vehicles and
-returns their figures. A recorder, if given, receives the control steps
-in blocks of ``RECORD_BLOCK`` as they happen, and every step before an
+``ClosedLoop`` is the stateful shell around the compiled control step
+(``twin.loop.loop_steps``); ``run_scenario`` builds one from a ``Scenario``
+and returns a ``RunResult`` (named series, seed Eq. 18 metrics from
+``twin.metrics``, events); ``run_batch_errors`` runs n vehicles and
+returns their figures. On the MuJoCo twin ``run_scenario`` runs blocks of
+control steps, physics between them, in one compiled call each, back in
+Python only for what Python does (diagnoses confirmed, onsets, new thrust
+limits, progress, the end). A recorder, if given, receives the control
+steps in blocks of ``RECORD_BLOCK`` as they happen, and every step before an
 event or a failure first, so an interrupted run leaves everything simulated
 so far.
 """
@@ -30,7 +34,7 @@ import numpy as np
 
 from twin.control.allocation import rows_differ
 from twin.control.fuzzy import FuzzyController
-from twin.control.stack import ARRIVAL_RADIUS_M, ControlStack, StepInfo, current_and_inflow, inflow_matrix
+from twin.control.stack import ARRIVAL_RADIUS_M, ControlStack, StepInfo, inflow_matrix
 from twin.control.tuned import default_tuned_params, load_tuned_params
 from twin.diagnosis.base import LoopMonitor
 from twin.diagnosis.online import PfcmMonitor
@@ -38,15 +42,20 @@ from twin.diagnosis.oracle import FaultUnawareMonitor, OracleMonitor
 from twin.engines.analytic import AnalyticEngine
 from twin.engines.base import Engine
 from twin.engines.mujoco import MujocoEngine
+from twin.diagnosis.monitor import raise_for_monitor_status
 from twin.errors import ParameterError
 from twin.faults import THRUSTER_NAMES
 from twin.metrics import track_length, tracking_statistics
 from twin.result import Event, RunResult
-from twin.thruster import ThrusterBank, ThrusterParams
+from twin.loop import (BLOCK, BLOCK_FULL, BOUNDARY, DIVERGED, END_COMPLETED, END_NONE, END_OFF_PATH, END_SURFACED,
+                       ENDED, FAILED, NOISE_USED, STEPPED, TIME_REACHED, loop_steps, new_block)
+from twin.thruster import ThrusterBank, ThrusterParams, raise_for_bank_status, raise_for_status
 from twin.vehicle import fleet_model, load_vehicle
 
 SURFACED_DEPTH_M = 0.3
 RECORD_BLOCK = 64  # control steps handed to a recorder at once (run_scenario)
+UNRECORDED_BLOCK = 1024  # control steps per compiled block without a recorder
+NOISE_BLOCK = 1024  # control steps of telemetry noise drawn at once
 
 
 def make_engine(kind: str, model, vehicle, current, n: int, physics_dt: float, mjcf=None) -> Engine:
@@ -67,13 +76,17 @@ SERIES = ("eta", "nu", "current_mps", "tau", "command", "thrust_N", "voltage_V",
 
 
 class ClosedLoop:
-    """n vehicles of one scenario on one engine: ``control()`` computes one
-    control step (returns the step's named values, each with a leading n
-    and each a fresh array, not changed later, and the events it raised), ``advance()`` applies the thrust over the
-    control period. ``current`` overrides the scenario's field (a batch of
-    per-vehicle currents for the tuner); ``fuzzy_means`` (n, 14 or 21) gives each
-    vehicle its own membership means; ``schedules`` (n FaultSchedules)
-    gives each vehicle its own faults instead of the scenario's."""
+    """n vehicles of one scenario on one engine, their control steps run by
+    ``twin.loop.loop_steps``: ``control()`` computes one control step (returns
+    the step's named values, each with a leading n and each a fresh array,
+    not changed later, and the events it raised), ``advance()`` applies the
+    thrust over the control period; ``run_block`` runs control steps with the
+    engine between them into ``block`` until the block is full, a named time,
+    the end of the run or a failure. ``current`` overrides the scenario's
+    field (a batch of per-vehicle currents for the tuner); ``fuzzy_means``
+    (n, 14 or 21) gives each vehicle its own membership means; ``schedules``
+    (n FaultSchedules) gives each vehicle its own faults instead of the
+    scenario's."""
 
     def __init__(self, scenario, *, engine: str | None = None, n: int = 1, current=None, fuzzy_means=None,
                  seed: int | None = None, schedules=None):
@@ -105,36 +118,132 @@ class ClosedLoop:
         self.k = np.ones((n, 6))
         self._inflow = inflow_matrix(self.vehicle)
         self.surfacing = np.zeros(n, dtype=bool)
-        self._any_surfacing = False
         self.last_command = np.zeros((n, 6))
-        self._thrust = np.zeros((n, 6))
         self._onsets = [Event(f.onset_s, "fault_onset", THRUSTER_NAMES[f.thruster],
                               f"{f.kind} severity {f.severity:.2f}" + (f" ramped over {f.ramp_s:g} s" if f.ramp_s else ""),
                               fault_kind=f.kind, severity=float(f.severity))
                         for f in scenario.faults.onsets()]
+        # What loop_steps keeps between calls (twin.loop.loop_steps' arguments).
+        self._compiled_monitor = isinstance(self.monitor, PfcmMonitor)
+        self._mon = self.monitor.monitor.kernel_args() if self._compiled_monitor else ()
+        self._phys = self.engine.kernel_physics() if isinstance(self.engine, MujocoEngine) else ()
+        self._state = (np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 3, 3)))
+        self._noise = (np.zeros((0, 3, n, 6)), np.zeros(1, dtype=np.int64))
+        self._loop = (self.k, self.surfacing, self.last_command, self.monitor.classes, self.monitor.typicality,
+                      np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.full(n, np.nan),
+                      np.zeros(6 * n, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros((3, n, 6)))
+        self._stack_args = None
+        self._phase = 0
+        self._one = new_block(1, n)
+        #: The block ``run_block`` writes into, the rows of it complete so far
+        #: and the events raised with them, as (row, Event): the row is the step
+        #: that raised the event (the event comes before that step's values).
+        self.block = None
+        self.block_rows = 0
+        self.block_events: list[tuple[int, Event]] = []
 
     @property
     def time(self) -> float:
         return self.engine.time
 
+    @property
+    def end(self) -> int:
+        """How the run of vehicle 0 ended (``twin.loop.END_*``; END_NONE while it runs)."""
+        return int(self._loop[5][0])
+
     def control(self) -> tuple[dict, StepInfo, list[Event]]:
-        eng, n = self.engine, self.n
+        self._loop[5][0] = END_NONE  # the end checks are the caller's here
+        rows, why, events = self._run(self._one, np.inf, False, np.inf, physics=False)
+        self._raise_for(why)
+        out = dict(zip(BLOCK, self._one))
+        row = {name: out[name][0].copy() for name in SERIES}
+        info = StepInfo(*(out[name][0].copy() for name in ("cross_track_error_m", "e_dot", "heading_ref_rad",
+                                                           "fuzzy_output", "tau", "command", "done", "arrived")))
+        return row, info, [ev for _, ev in events]
+
+    def advance(self) -> None:
+        """Hold the thrust of the last ``control()`` over one control period.
+
+        The bank's thrust at the end of the interval is applied throughout:
+        the rotor (time constant ≈ 0.05 s) settles well within 0.1 s."""
+        self.engine.set_thrust(self.bank.last.thrust_N)
+        self.engine.step(self.k_steps)
+
+    def run_block(self, rows: int, limit_s: float, stop_on_done: bool, t_return: float) -> int:
+        """Control steps, each followed by the engine's control period (in the
+        compiled loop where the engine has compiled physics), into a fresh
+        ``block`` of ``rows`` steps; ``block_rows`` and ``block_events`` follow
+        as steps complete. Returns why it stopped (``twin.loop``): BLOCK_FULL,
+        TIME_REACHED (the time t_return, s), ENDED (``end``: the time limit
+        limit_s, the surface, or with ``stop_on_done`` the path's end), FAILED
+        or DIVERGED (``raise_failure`` raises their error)."""
+        if self.block is None or self.block[0].shape[0] != rows:
+            self.block = new_block(rows, self.n)
+        self.block_rows, self.block_events = 0, []
+        _, why, _ = self._run(self.block, limit_s, stop_on_done, t_return, physics=True)
+        return why
+
+    def raise_failure(self, why: int) -> None:
+        self._raise_for(why)
+
+    def _run(self, out, limit_s, stop_on_done, t_return, physics: bool):
+        """``loop_steps`` from row 0 of ``out`` until it returns what the caller
+        handles; Python's work in between (noise, boundaries, Python-stepped
+        physics) done here. Returns (rows complete, why, events with rows)."""
+        s, rows, n = 0, out[0].shape[0], self.n
+        phys = self._phys if physics else ()
+        ends = (float(limit_s), bool(stop_on_done), SURFACED_DEPTH_M)
+        events = self.block_events if out is self.block else []
+        while True:
+            t = self.engine.time
+            if self._stack_args is None:
+                self._refresh_stack()
+            if not phys and self._phase == 0:
+                for mine, theirs in zip(self._state, self.engine.state()):
+                    mine[...] = theirs
+            current = self.current.compiled(t + (rows - s + 1) * self.dt)
+            s, why, t = loop_steps(s, rows, self._phase, t, self.dt, self.k_steps, self._python_due(t), t_return, ends,
+                                   self._state, current, self._inflow, self.bank.kernel_state(), self._noise,
+                                   self._mon, self._stack_args, self._loop, phys, out)
+            self._phase = 0
+            if out is self.block:
+                self.block_rows = s
+            if why == NOISE_USED:
+                self._noise = (self.bank.noise_draws(NOISE_BLOCK), np.zeros(1, dtype=np.int64))
+            elif why == BOUNDARY:
+                events.extend((s, ev) for ev in self._boundary(t, out, s))
+                self._phase = 1
+            elif why == STEPPED and physics:
+                self.advance()
+            else:
+                if self._compiled_monitor:
+                    self.monitor.typicality[:] = self._mon[14].reshape(n, 6)
+                return s, why, events
+
+    def _python_due(self, t: float) -> float:
+        """The next time Python has work at a step: a fault onset, a monitor that is not compiled."""
+        due = self._onsets[0].time_s if self._onsets else np.inf
+        if not self._compiled_monitor:
+            due = min(due, self.monitor.next_update_s(t) if hasattr(self.monitor, "next_update_s") else t)
+        return due
+
+    def _boundary(self, t: float, out, s: int) -> list[Event]:
+        """Python's part of the step at row s, time t, between its phases:
+        onsets, the diagnosis and what it changes (k, reallocation, surfacing),
+        new thrust limits."""
+        n = self.n
         events: list[Event] = []
-        eta, nu, R = eng.state()
-        t = eng.time
         while self._onsets and self._onsets[0].time_s <= t + 1e-9:
             events.append(self._onsets.pop(0))
-        v_c, nu_c, inflow = current_and_inflow(t, eta, R, nu, *self.current.compiled(t), self._inflow)
-        telemetry = self.bank.telemetry()
         supply = self.bank.last.supply_V
-        # What the monitor sees: noisy telemetry of the last interval, the
-        # command that produced it, and the healthy model's expectation.
-        telemetry.update(supply_V=supply, command=self.last_command, inflow_mps=inflow)
-        h = self.bank.expected
-        if h is not None:
-            telemetry.update(expected_speed_rps=h.speed_rps, expected_current_A=h.current_A,
-                             expected_voltage_V=h.voltage_V)
-        events += self.monitor.update(t, telemetry)
+        if self._compiled_monitor:
+            confirmed = self._loop[8][:self._loop[9][0]]
+            events += self.monitor.after_update(self.monitor.monitor.confirmed_events(t, confirmed))
+        elif t >= self._python_due(t) - 1e-9:
+            block = dict(zip(BLOCK, out))
+            telemetry = {name: block[name][s] for name in ("voltage_V", "current_A", "speed_rps")}
+            telemetry.update(supply_V=supply, command=self.last_command, inflow_mps=self._loop[10][1])
+            events += self.monitor.update(t, telemetry)
         if rows_differ(self.monitor.k, self.k):
             rows = np.flatnonzero(np.any(self.monitor.k != self.k, axis=1))
             for v in rows:
@@ -142,35 +251,38 @@ class ClosedLoop:
                 if n == 1:
                     events.append(Event(t, "reallocation", None, "effectiveness " + ", ".join(
                         f"{THRUSTER_NAMES[i]} {self.monitor.k[v, i]:.2f}" for i in changed)))
-            self.k = self.monitor.k.copy()
+            self.k[:] = self.monitor.k
+            self._stack_args = None
             for v in _unique_rows(self.k, rows):
                 verdict = self.stack.capability(self.k[v], float(supply[v]))
                 same = np.all(self.k == self.k[v], axis=1) & ~self.surfacing
                 if not verdict.capable and same.any():
                     self.surfacing |= same
-                    self._any_surfacing = True
                     events.append(Event(t, "surfacing", None, verdict.reason))
-        info = self.stack.step(eta, nu, self.k, supply, inflow, self.dt, nu_c)
-        command = np.where(self.surfacing[:, None], 0.0, info.command) if self._any_surfacing else info.command
-        out = self.bank.step(t, self.dt, command, inflow)
-        self.last_command = command
-        self._thrust = out.thrust_N
-        row = {
-            "eta": eta, "nu": nu, "current_mps": v_c, "tau": info.tau, "command": command,
-            "thrust_N": out.thrust_N, "voltage_V": telemetry["voltage_V"], "current_A": telemetry["current_A"],
-            "speed_rps": telemetry["speed_rps"], "cross_track_error_m": info.e, "heading_ref_rad": info.heading_ref,
-            "fuzzy_output": info.fuzzy_output, "diagnosis_class": self.monitor.classes.copy(),
-            "typicality": self.monitor.typicality.copy(), "effectiveness": self.k,
-        }
-        return row, info, events
+        if np.any(np.rint(supply * 20.0) != self._loop[7]):
+            self._stack_args = None
+        if self._stack_args is None:
+            self._refresh_stack()
+        return events
 
-    def advance(self) -> None:
-        """Hold the thrust of the last ``control()`` over one control period.
+    def _refresh_stack(self) -> None:
+        """The stack's kernel arguments for the present k and supply voltages (their 0.05 V bins)."""
+        supply = self.bank.last.supply_V.copy()
+        self._stack_args = self.stack.kernel_args(self.k, supply)
+        self._loop[7][:] = np.rint(supply * 20.0)
 
-        The bank's thrust at the end of the interval is applied throughout:
-        the rotor (time constant ≈ 0.05 s) settles well within 0.1 s."""
-        self.engine.set_thrust(self._thrust)
-        self.engine.step(self.k_steps)
+    def _raise_for(self, why: int) -> None:
+        """The error of a FAILED or DIVERGED return (nothing for the others)."""
+        if why == DIVERGED:
+            self.engine.raise_divergence()
+        if why == FAILED:
+            code = int(self._loop[6][0])
+            kind, status = divmod(code, 10)
+            if kind == 1:
+                raise_for_status(status, self.bank.last.supply_V, "thrust_N")
+            if kind == 2:
+                raise_for_bank_status(status, self.time + self.dt, self.bank.omega)
+            raise_for_monitor_status(status, 6 * self.n)
 
 
 def _unique_rows(k: np.ndarray, rows) -> list[int]:
@@ -194,75 +306,78 @@ def run_scenario(scenario, *, engine: str | None = None, recorder=None, time_lim
     loop = ClosedLoop(scenario, engine=engine, seed=seed)
     sim = scenario.simulation
     limit = min(sim.time_limit_s, time_limit_s) if time_limit_s is not None else sim.time_limit_s
-    dt = loop.dt
     if recorder is not None:
         recorder.log_scene(loop.path.xyz, loop.obstacles, loop.path.depth)
     logged: list[Event] = []
-    series: dict[str, list] = {name: [] for name in SERIES}  # per step, each value (1, ...): fresh arrays
-    times: list[float] = []
-    completed = surfaced = False
+    series: dict[str, list] = {name: [] for name in SERIES}  # blocks of steps, each (k, ...): fresh arrays
+    times: list[np.ndarray] = []
     t0 = wallclock.perf_counter()
-    next_progress = 10.0
-    e_abs_sum = 0.0  # Σ|e| so far, for the progress line's mean
-    handed = 0  # steps handed to the recorder so far
+    next_progress = 10.0 if progress is not None else np.inf
+    e_abs_sum, steps = 0.0, 0  # Σ|e| and steps so far, for the progress line's mean
 
-    def hand_over():
-        """The steps not yet recorded go to the recorder as one block."""
-        nonlocal handed
-        if recorder is not None and handed < len(times):
-            recorder.append_block(np.asarray(times[handed:]),
-                                  {name: np.concatenate(series[name][handed:]) for name in SERIES})
-        handed = len(times)
+    def take():
+        """The block's complete steps into the series, and to the recorder with
+        the events raised among them (each after the steps before it)."""
+        nonlocal e_abs_sum, steps
+        k = loop.block_rows
+        block = dict(zip(BLOCK, loop.block))
+        t_block = block["time_s"][:k].copy()
+        values = {name: block[name][:k].reshape((k,) + block[name].shape[2:]).copy() for name in SERIES}
+        handed = 0
+        for row, ev in loop.block_events:
+            if recorder is not None and row > handed:
+                recorder.append_block(t_block[handed:row], {name: v[handed:row] for name, v in values.items()})
+                handed = row
+            logged.append(ev)
+            if recorder is not None:
+                recorder.add_event(ev)
+        if recorder is not None and k > handed:
+            recorder.append_block(t_block[handed:], {name: v[handed:] for name, v in values.items()})
+        times.append(t_block)
+        for name in SERIES:
+            series[name].append(values[name])
+        e_abs_sum += float(np.abs(values["cross_track_error_m"]).sum())
+        steps += k
+        loop.block_rows, loop.block_events = 0, []
 
-    def emit(ev: Event):
-        logged.append(ev)
-        if recorder is not None:
-            hand_over()  # the event follows the steps before it
-            recorder.add_event(ev)
-
+    rows = RECORD_BLOCK if recorder is not None else UNRECORDED_BLOCK
     try:
         while True:
-            t = loop.time
-            row, info, events = loop.control()
-            for ev in events:
-                emit(ev)
-            times.append(t)
-            for name in SERIES:
-                series[name].append(row[name])
-            if len(times) - handed >= RECORD_BLOCK:
-                hand_over()
-            if loop.surfacing[0] and row["eta"][0, 2] <= SURFACED_DEPTH_M:
-                surfaced = True
-                emit(Event(t, "surfaced", None, f"at the surface after {t:.1f} s"))
+            why = loop.run_block(rows, limit, sim.stop == "end_of_path", next_progress)
+            take()
+            if why == TIME_REACHED:
+                progress(loop.time, wallclock.perf_counter() - t0, e_abs_sum / max(steps, 1))
+                next_progress += 10.0
+            elif why == ENDED:
                 break
-            if info.done[0] and sim.stop == "end_of_path" and not loop.surfacing[0]:
-                completed = bool(info.arrived[0])
-                if completed:
-                    emit(Event(t, "completed", None, f"end of path reached at {t:.1f} s"))
-                else:
-                    emit(Event(t, "off_path_end", None, f"end of path reached at {t:.1f} s {abs(info.e[0]):.1f} m off the"
-                                                         f" path (arrival radius {ARRIVAL_RADIUS_M:g} m)"))
-                break
-            if t + dt > limit + 1e-9:
-                if sim.stop == "time_limit" and not loop.surfacing[0]:
-                    completed = True
-                emit(Event(t, "time_limit", None, f"time limit {limit:g} s reached"))
-                break
-            loop.advance()
-            if progress is not None:
-                e_abs_sum += abs(float(info.e[0]))
-                if loop.time >= next_progress:
-                    next_progress += 10.0
-                    progress(loop.time, wallclock.perf_counter() - t0, e_abs_sum / len(times))
-        hand_over()
+            elif why != BLOCK_FULL:
+                loop.raise_failure(why)
+        t_end = float(times[-1][-1])
+        end = loop.end
+        completed = surfaced = False
+        if end == END_SURFACED:
+            surfaced = True
+            ev = Event(t_end, "surfaced", None, f"at the surface after {t_end:.1f} s")
+        elif end in (END_COMPLETED, END_OFF_PATH):
+            completed = end == END_COMPLETED
+            e_end = float(series["cross_track_error_m"][-1][-1])
+            ev = (Event(t_end, "completed", None, f"end of path reached at {t_end:.1f} s") if completed else
+                  Event(t_end, "off_path_end", None, f"end of path reached at {t_end:.1f} s {abs(e_end):.1f} m off the"
+                                                     f" path (arrival radius {ARRIVAL_RADIUS_M:g} m)"))
+        else:
+            completed = sim.stop == "time_limit" and not loop.surfacing[0]
+            ev = Event(t_end, "time_limit", None, f"time limit {limit:g} s reached")
+        logged.append(ev)
+        if recorder is not None:
+            recorder.add_event(ev)
     except BaseException as exc:
         # Ctrl-C, a divergence, any failure: hand what was simulated to the
         # caller, and to the recorder (unless it is what failed).
         try:
-            hand_over()
+            take()
         except Exception:
             pass
-        result = _build_result(scenario, loop, times, series, logged, t0, completed, surfaced)
+        result = _build_result(scenario, loop, times, series, logged, t0, False, False)
         if not isinstance(exc, KeyboardInterrupt) and _caused_by_interrupt(exc):
             # Ctrl-C inside compiled code reaches Python as a SystemError.
             interrupt = KeyboardInterrupt()
@@ -344,7 +459,8 @@ def run_batch_errors(scenario, *, n: int, current=None, fuzzy_means=None, time_l
 
 def _build_result(scenario, loop: ClosedLoop, times, series, logged, t0, completed, surfaced) -> RunResult:
     wall = wallclock.perf_counter() - t0
-    result = RunResult(scenario=scenario.name, engine=loop.engine.name, seed=loop.seed, time_s=np.asarray(times),
+    result = RunResult(scenario=scenario.name, engine=loop.engine.name, seed=loop.seed,
+                       time_s=np.concatenate(times) if times else np.zeros(0),
                        series={k: np.concatenate(v) if v else np.zeros(0) for k, v in series.items()},
                        events=list(logged))
     result.metrics.update(run_metrics(result, wall, completed, surfaced))

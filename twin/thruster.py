@@ -919,17 +919,31 @@ class ThrusterBank:
 
     def reset(self) -> None:
         """Rotors at rest, no faults in effect, no output yet."""
-        n = self.n_vehicles
         shape = (self._rows, 6)
-        self._omega = np.zeros(shape)
-        self.omega = self._omega[:n]  # the vehicles' rotor speeds (rad/s), a view
         self._eff = _effective_rows(self.params, None, shape).reshape(shape + (len(EFFECTIVE_KEYS),))
-        self.last, self.expected = self._outputs(np.zeros((6, self._rows, 6)), np.zeros(self._rows))
-        self.last.voltage_V[:] = self.battery.open_circuit_V
-        self.last.supply_V[:] = self.battery.open_circuit_V
-        if self.expected is not None:
-            self.expected.voltage_V[:] = self.battery.open_circuit_V
-            self.expected.supply_V[:] = self.battery.open_circuit_V
+        rows = np.zeros((6, self._rows, 6))
+        rows[0] = self.battery.open_circuit_V
+        self._keep(rows, np.full(self._rows, self.battery.open_circuit_V))
+
+    def _keep(self, rows, v_bus) -> None:
+        """The bank's state and outputs are ``_bank_step``'s rows (6, rotor rows, 6)
+        and bus voltages: ω is rows[5]; ``last`` and ``expected`` are views."""
+        self._out, self._v_bus = rows, v_bus
+        self._omega = rows[5]
+        self.omega = self._omega[:self.n_vehicles]  # the vehicles' rotor speeds (rad/s), a view
+        self.last, self.expected = self._outputs(rows, v_bus)
+
+    def kernel_state(self) -> tuple:
+        """What ``bank_advance`` and the compiled loop take of the bank:
+        (P, battery, schedule rows, effective parameters, rows, bus voltages,
+        σ of the telemetry noise); rows and bus voltages are updated in place."""
+        return (self.params._core, self.battery._core, self._schedule, self._eff, self._out, self._v_bus,
+                self.noise._sigma)
+
+    def noise_draws(self, count: int) -> np.ndarray:
+        """The standard normal draws of the next ``count`` ``telemetry`` calls,
+        (count, 3, n_vehicles, 6), in the order those calls would draw them."""
+        return self.rng.standard_normal((int(count), 3, self.n_vehicles, 6))
 
     def _outputs(self, rows, v_bus):
         """(the vehicles' ThrusterOutput, their healthy twins' or None) of ``_bank_step``'s rows."""
@@ -968,23 +982,38 @@ class ThrusterBank:
             raise ParameterError(f"command and inflow_mps must broadcast to {shape}") from None
         rows, v_bus, status = _bank_step(self.params._core, self.battery._core, self._schedule, float(t),
                                          float(dt), self._eff, self._omega, u, va)
-        if status == 1:
-            raise ParameterError("thruster command must be finite")
-        if status == 2:
-            raise DivergenceError("thruster rotor speed is not finite", time_s=t + dt, state=rows[5])
-        self._omega = rows[5]
-        self.omega = self._omega[:self.n_vehicles]
-        self.last, self.expected = self._outputs(rows, v_bus)
+        raise_for_bank_status(status, t + dt, rows[5])
+        self._keep(rows, v_bus)
         return self.last
 
     def telemetry(self) -> dict:
         """Noisy voltage_V, current_A, speed_rps (n_vehicles, 6) of the last step:
-        the outputs plus σ·z, z = rng.standard_normal((3, n_vehicles, 6))."""
-        z = self.rng.standard_normal((3, self.n_vehicles, 6))
+        the outputs plus σ·z (``_add_noise``), z = rng.standard_normal((3, n_vehicles, 6))."""
+        z = self.noise_draws(1)[0]
         last = self.last
         _add_noise(z, self.noise._sigma, *(np.asarray(x, dtype=float)
                                            for x in (last.voltage_V, last.current_A, last.speed_rps)))
         return {"voltage_V": z[0], "current_A": z[1], "speed_rps": z[2]}
+
+
+def raise_for_bank_status(status, t_end, omega) -> None:
+    """The error of a ``_bank_step`` status (1 a command not finite, 2 a rotor speed not finite)."""
+    if status == 1:
+        raise ParameterError("thruster command must be finite")
+    if status == 2:
+        raise DivergenceError("thruster rotor speed is not finite", time_s=t_end, state=omega)
+
+
+@_njit
+def bank_advance(bank, t, dt, command, inflow):
+    """``_bank_step`` from t over dt on the bank's ``kernel_state``, its rows and
+    bus voltages replaced in place; returns the status."""
+    P, bat, schedule, eff, rows, v_bus, _ = bank
+    new_rows, new_v_bus, status = _bank_step(P, bat, schedule, t, dt, eff, rows[5], command, inflow)
+    if status == 0:
+        rows[:] = new_rows
+        v_bus[:] = new_v_bus
+    return status
 
 
 # --------------------------------------------------------------------------- calibration

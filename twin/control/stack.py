@@ -92,6 +92,9 @@ class ControlStack:
         gains = self.autopilot.gains
         self._pilot_args = (gains._table, float(gains.net_buoyancy), bool(gains.anti_windup))
         self._plan = self._plan_args = None
+        # The autopilots' last setpoint (n, 6) and whether there is one yet (1,): kept by ``stack_step``.
+        self._setpoint_prev = np.zeros((n, 6))
+        self._have_prev = np.zeros(1, dtype=np.bool_)
 
     def limits(self, supply_V: float):
         """Healthy thrust limits (N), each (6,), at one supply voltage, cached to 0.05 V."""
@@ -122,34 +125,40 @@ class ControlStack:
         Inputs come from the engine and the loop, already float (n, 6); the
         components skip their input checks. Advances the guidance station,
         the ILOS and autopilot integrators and the allocator's warm start."""
+        out = stack_step(eta, nu, self._no_prev if nu_c is None else nu_c, supply_V, inflow, float(dt),
+                         self.kernel_args(k, supply_V))
+        e, e_dot, chi, d_chi, tau, command, done, arrived, status = out
+        raise_for_status(status, supply_V, "thrust_N")
+        return StepInfo(e, e_dot, chi, d_chi, tau, command, done, arrived)
+
+    def kernel_args(self, k, supply_V) -> tuple:
+        """What ``stack_step`` takes of the stack under effectiveness k (n, 6) and
+        supply voltages (n,): its constants, the allocation plan and limits for
+        them, and the state arrays it updates in place. Valid while k and the
+        supply voltages' 0.05 V bins (``limit_keys``) stay the same."""
         gd, ap = self.guidance, self.autopilot
         plan = self.allocator.plan_for(k, check=False)
         warm = self.allocator.warm_start(plan, self.n)
         lo, hi = self.limit_rows(supply_V)
-        have_prev = ap.setpoint_prev is not None
-        if have_prev and ap._fresh is not None:
+        if ap._fresh is not None:
             raise ParameterError("the control stack does not reset single autopilots; reset the whole stack")
         if plan is not self._plan:  # the plan's arrays, as the kernel takes them, once per plan
             self._plan = plan
             self._plan_args = (plan.B_k, plan.A, plan.A_pinv, plan.E, plan.sqrt_q, plan.rows, plan.free_A,
                                plan.free_E, plan.free_known, plan.row_of(self.n))
-        out = stack_step(
-            eta, nu, self._no_prev if nu_c is None else nu_c, supply_V, inflow, float(dt), self._mission,
-            self._guide_args, gd.station, gd.e_int, gd.done, self._fuzzy_rows,
-            self._pilot_args, ap.integral, ap.setpoint_prev if have_prev else self._no_prev, have_prev,
-            self._plan_args, lo, hi, self.allocator.max_iter, warm, self.params._core)
-        e, e_dot, chi, d_chi, tau, command, setpoint, done, arrived, status = out
-        raise_for_status(status, supply_V, "thrust_N")
-        ap.setpoint_prev = setpoint
-        return StepInfo(e, e_dot, chi, d_chi, tau, command, done, arrived)
+        return (self._mission, self._guide_args, gd.station, gd.e_int, gd.done, self._fuzzy_rows, self._pilot_args,
+                ap.integral, self._setpoint_prev, self._have_prev, self._plan_args, lo, hi, self.allocator.max_iter,
+                warm, self.params._core)
 
 
 @numba.njit(cache=True)
-def stack_step(eta, nu, nu_c, supply_V, inflow, dt, mission, guide, station, e_int, done, fuzzy, pilot, integral,
-               setpoint_prev, have_prev, plan, lo, hi, max_iter, warm, P):
-    """The stack of the module docstring for n vehicles, in one compiled call.
+def stack_step(eta, nu, nu_c, supply_V, inflow, dt, stack):
+    """The stack of the module docstring for n vehicles, in one compiled call,
+    on a ``ControlStack.kernel_args`` tuple: mission, guide, station, e_int,
+    done, fuzzy, pilot, integral, setpoint_prev, have_prev, plan, lo, hi,
+    max_iter, warm, P.
 
-    The constants come in tuples (fewer arguments to pass from Python):
+    The constants come in tuples:
     mission = (speed m/s, depth m, water: the speed reference is "water",
     arrival radius m); guide = (path geometry, lookahead, κ, crab, done
     distance, search ahead, behind, jump); fuzzy = (means, widths, e grid, ė
@@ -168,7 +177,10 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, mission, guide, station, e_i
     inverse thruster model at the supply voltage and inflow (``healthy_command``).
     Returns e, ė, ψ_d, Δψ (n,), τ, command, setpoint (n, 6), done (a copy of
     the latched flags), arrived (done within ``arrival_radius`` m of the
-    path) (n,) and the command status (0, or ``check_inputs``' code)."""
+    path) (n,) and the command status (0, or ``check_inputs``' code).
+    setpoint_prev (n, 6) becomes this step's setpoint, have_prev (1,) True."""
+    (mission, guide, station, e_int, done, fuzzy, pilot, integral, setpoint_prev, have_prev, plan, lo, hi, max_iter,
+     warm, P) = stack
     speed, depth, water, arrival_radius = mission
     geo, lookahead, kappa, crab, done_distance, ahead, behind, jump = guide
     f_means, f_widths, e_grid, e_dot_grid, y, out_mfs = fuzzy
@@ -205,8 +217,10 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, mission, guide, station, e_i
         setpoint[i, 2] = depth
         setpoint[i, 5] = chi[i]
     tau, new_integral = autopilot_vehicles(gains, net_buoyancy, anti_windup, setpoint, eta, nu_meas, integral, dt,
-                                            setpoint_prev if have_prev else setpoint)
+                                            setpoint_prev if have_prev[0] else setpoint)
     integral[:, :] = new_integral
+    setpoint_prev[:, :] = setpoint
+    have_prev[0] = True
     thrust = allocate_vehicles(B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, plan_row, tau, lo, hi,
                                 max_iter, warm_f, warm_side, warm_flag)[0]
     command = np.empty((n, thrust.shape[1]))
@@ -222,7 +236,7 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, mission, guide, station, e_i
     arrived = np.empty(n, dtype=np.bool_)
     for i in range(n):
         arrived[i] = done[i] and abs(e[i]) <= arrival_radius
-    return e, e_dot, chi, d_chi, tau, command, setpoint, done.copy(), arrived, status
+    return e, e_dot, chi, d_chi, tau, command, done.copy(), arrived, status
 
 
 @numba.njit(cache=True)

@@ -9,6 +9,11 @@ the diagnosis events back. It then reads ``k`` (n, 6), the effectiveness
 the allocation uses, ``classes`` (n, 6) indices into ``FAULT_KINDS`` (−1
 unknown) and ``typicality`` (n, 6).
 
+A monitor may also declare ``next_update_s(t)``, the first time from t on
+at which ``update`` can change anything: the compiled loop then calls it
+only from that time on (without it, at every step). The PFCM monitor runs
+inside the compiled loop (``twin.loop``).
+
 Implementations: ``twin.diagnosis.online.PfcmMonitor`` (the seed's PFCM,
 one vehicle), ``twin.diagnosis.oracle.OracleMonitor`` and
 ``FaultUnawareMonitor``.

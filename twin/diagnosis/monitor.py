@@ -499,6 +499,24 @@ def _monitor_update(P, det, min_speed, forget, clf, healthy, expect, gap_V, comm
                        confirm, recover, cls, pending, streak, tail_kept, held, acc)
 
 
+@_njit
+def monitor_update(mon, expect, command, supply, voltage, current, speed, inflow, n_hat, i_hat, v_hat):
+    """``_monitor_update`` on a monitor's ``kernel_args``: (status, confirmed thrusters)."""
+    (P, det, min_speed, forget, clf, healthy, gap_V, sample, window, window_terms, count, held, acc, chi2, typicality,
+     vote, prototype_code, cls, pending, streak, tail_kept) = mon
+    return _monitor_update(P, det, min_speed, forget, clf, healthy, expect, gap_V, command, supply, voltage, current,
+                           speed, inflow, n_hat, i_hat, v_hat, sample, window, window_terms, count, held, acc, chi2,
+                           typicality, vote, prototype_code, cls, pending, streak, tail_kept)
+
+
+def raise_for_monitor_status(status, n: int) -> None:
+    """The DataError of a ``_monitor_update`` status (1 bad values, 2 bad sizes)."""
+    if status == 1:
+        raise DataError("monitor command, inflow and voltages must be finite and the voltage > 0")
+    if status == 2:
+        raise DataError(f"monitor inputs must each hold one value per thruster ({n})")
+
+
 def load_terms(params: ThrusterParams, command, voltage_V, current_A, speed_rps, inflow_mps=0.0,
                expected_speed_rps=None, noise: TelemetryNoise = TelemetryNoise()):
     """Per-sample terms of the classification features (arrays (...)), from
@@ -1025,16 +1043,23 @@ class Monitor:
         one voltage per group of consecutive thrusters), every one given, and
         ``expect`` how the expectation is formed (``_monitor_sample``: the
         expected_* arrays are read only where it needs them)."""
-        status, confirmed = _monitor_update(
-            self.params._core, self._det, self.min_speed_rps, 1.0 - 1.0 / self.memory, self._clf, self._healthy,
-            expect, 5.0 * self.noise.voltage_V, command, supply_V, voltage_V, current_A, speed_rps, inflow_mps,
-            expected_speed_rps, expected_current_A, expected_voltage_V, self._sample, self._window,
-            self._window_terms, self._count, self._held, self._acc, self._chi2, self._typicality, self._vote_args,
-            self._prototype_code, self._class, self._pending, self._streak, self._tail)
-        if status == 1:
-            raise DataError("monitor command, inflow and voltages must be finite and the voltage > 0")
-        if status == 2:
-            raise DataError(f"monitor inputs must each hold one value per thruster ({self.n})")
+        status, confirmed = monitor_update(self.kernel_args(), expect, command, supply_V, voltage_V, current_A,
+                                           speed_rps, inflow_mps, expected_speed_rps, expected_current_A,
+                                           expected_voltage_V)
+        raise_for_monitor_status(status, self.n)
+        return self.confirmed_events(t, confirmed)
+
+    def kernel_args(self) -> tuple:
+        """The monitor's constants and state as ``monitor_update`` takes them
+        (the state arrays are updated in place)."""
+        return (self.params._core, self._det, self.min_speed_rps, 1.0 - 1.0 / self.memory, self._clf, self._healthy,
+                5.0 * self.noise.voltage_V, self._sample, self._window, self._window_terms, self._count, self._held,
+                self._acc, self._chi2, self._typicality, self._vote_args, self._prototype_code, self._class,
+                self._pending, self._streak, self._tail)
+
+    def confirmed_events(self, t, confirmed) -> list[DiagnosisEvent]:
+        """Severity and effectiveness of the thrusters ``monitor_update`` confirmed
+        at time t (s) (``_confirm``), and their events."""
         events = []
         for i in confirmed:
             self._confirm(i)

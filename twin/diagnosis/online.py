@@ -80,6 +80,12 @@ class PfcmMonitor:
         events = self.monitor.update_arrays(t, _flat(tel["command"], n), supply, _flat(tel["voltage_V"], n),
                                             _flat(tel["current_A"], n), _flat(tel["speed_rps"], n), inflow, n_hat,
                                             i_hat, v_hat, expect)
+        return self.after_update(events)
+
+    def after_update(self, events) -> list[Event]:
+        """``typicality``, and with confirmed diagnoses (the ``Monitor``'s
+        events) ``k`` and ``classes``, from the monitor's state; the loop's events."""
+        n = self.n
         self.typicality[:] = self.monitor._typicality.reshape(n, 6)
         if events:  # the classes and k change only with a confirmed diagnosis
             self.k[:] = self.monitor.effectiveness().reshape(n, 6)

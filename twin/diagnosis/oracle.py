@@ -34,6 +34,14 @@ class OracleMonitor:
         self.typicality = np.ones((n, 6))  # the oracle is certain
         self._seen = np.zeros((n, 6, len(FAULT_KINDS)))
 
+    def next_update_s(self, t: float) -> float:
+        """The first time (s) from t on at which ``update`` can change anything:
+        t itself while a ramp is under way, else the next boundary plus the latency."""
+        tl = max(t - self.latency, 0.0)
+        if any(a <= tl < b for a, b in self._ramps):
+            return t
+        return min((b for b in self._bounds if b > self._last_t), default=np.inf) + self.latency
+
     def update(self, t: float, telemetry=None) -> list[Event]:
         tl = max(t - self.latency, 0.0)
         crossed = any(self._last_t < b <= tl for b in self._bounds)
@@ -70,6 +78,10 @@ class FaultUnawareMonitor:
         self.k = np.ones((n, 6))
         self.classes = np.zeros((n, 6), dtype=int)
         self.typicality = np.ones((n, 6))
+
+    def next_update_s(self, t: float) -> float:
+        """Never: the effectiveness stays 1."""
+        return np.inf
 
     def update(self, t: float, telemetry=None) -> list[Event]:
         return []

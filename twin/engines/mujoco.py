@@ -170,6 +170,27 @@ def _fleet_state(qpos, qvel, qadr, dofs, eta, nu, R):
         fossen_state_from_mujoco(qpos[qadr[v]:qadr[v] + 7], qvel[dofs[v]:dofs[v] + 6], eta[v], nu[v], R[v])
 
 
+@numba.njit(cache=True)
+def physics_state(phys, eta, nu, R):
+    """(η, ν, R) of every vehicle of a ``MujocoEngine.kernel_physics`` tuple into eta, nu (n, 6), R (n, 3, 3)."""
+    (_, _, _, _, dofs, _, qpos, qvel, _, _, _, _, _, _, _, _, _, _, qadr, _) = phys
+    _fleet_state(qpos, qvel, qadr, dofs, eta, nu, R)
+
+
+@numba.njit(cache=True)
+def physics_advance(phys, thrust, k, t, kind, cparams, table):
+    """Hold the thruster forces thrust (n, m) (N, into ``ctrl``) over k physics
+    steps (``substeps``) of a ``MujocoEngine.kernel_physics`` tuple from time t
+    (s) in the current's compiled form. Returns (the end time, healthy)."""
+    (m, d, dt, bodies, dofs, scratch, qpos, qvel, qfrc_passive, qfrc_actuator, qfrc_bias, qfrc_applied, xmat, xpos,
+     warnings, watched, fp, ctrl, qadr, ctrl_index) = phys
+    for v in range(ctrl_index.shape[0]):
+        for j in range(ctrl_index.shape[1]):
+            ctrl[ctrl_index[v, j]] = thrust[v, j]
+    return substeps(m, d, k, t, dt, bodies, dofs, qpos, qvel, qfrc_passive, qfrc_actuator, qfrc_bias, qfrc_applied,
+                    xmat, xpos, warnings, watched, fp, kind, cparams, table, scratch)
+
+
 def _fleet_indices(model: mujoco.MjModel, vehicle: Vehicle, n: int):
     """Per vehicle i of the model (its names prefixed ``fleet_prefix(i)``):
     body ids (n,), free-joint qpos and dof addresses (n,), and the ctrl
@@ -293,9 +314,22 @@ class MujocoEngine:
         _, healthy = substeps(self._m_address, self._d_address, int(n), t, self.dt, self._bodies, self._dofs,
                               *self._views, self._fp, *self.current.compiled(t + (n + 1) * self.dt), self._scratch)
         if not healthy:
-            raise DivergenceError(
-                f"MuJoCo twin diverged at t = {d.time:.3f} s (qpos {np.round(d.qpos, 3).tolist()}, "
-                f"qvel {np.round(d.qvel, 3).tolist()}); reduce the physics step or check the inputs",
-                time_s=float(d.time),
-                state={"qpos": d.qpos.copy(), "qvel": d.qvel.copy()},
-            )
+            self.raise_divergence()
+
+    def kernel_physics(self) -> tuple:
+        """The model, data and constants as ``physics_advance`` and
+        ``physics_state`` take them (compiled callers that step the engine
+        themselves): (mjModel*, mjData*, dt, bodies, dofs, scratch, the MjData
+        views of ``substeps``, fp, ctrl, qpos addresses, ctrl index (n, 6))."""
+        return (self._m_address, self._d_address, self.dt, self._bodies, self._dofs, self._scratch, *self._views,
+                self._fp, self.data.ctrl, self._qadr, self._ctrl)
+
+    def raise_divergence(self) -> None:
+        """The DivergenceError of an unhealthy step (the time and the state)."""
+        d = self.data
+        raise DivergenceError(
+            f"MuJoCo twin diverged at t = {d.time:.3f} s (qpos {np.round(d.qpos, 3).tolist()}, "
+            f"qvel {np.round(d.qvel, 3).tolist()}); reduce the physics step or check the inputs",
+            time_s=float(d.time),
+            state={"qpos": d.qpos.copy(), "qvel": d.qvel.copy()},
+        )
