@@ -131,7 +131,7 @@ def loop_steps(s, rows, phase, t, dt, k_phys, t_python, t_return, ends, state, c
     (n,), last command (n, 6), classes (n, 6), typicality (n, 6) of a monitor
     that is not compiled, end (1,), status (1,), limit keys (n,),
     confirmed (6 n,), confirmed count (1,), work (3, n, 6) = ν_c, inflow and
-    a command); phys = the engine's ``kernel_physics`` (k_phys steps per
+    a command, rows done (1,): the rows complete, kept as they complete); phys = the engine's ``kernel_physics`` (k_phys steps per
     control step) or (): the caller steps the engine.
 
     At BOUNDARY Python is due: a diagnosis was confirmed (loop[8][:loop[9][0]]),
@@ -142,7 +142,8 @@ def loop_steps(s, rows, phase, t, dt, k_phys, t_python, t_return, ends, state, c
     kind, cparams, table = current
     P, bat, schedule, eff, bank_rows, v_bus, sigma = bank
     draws, z_next = z
-    k, surfacing, last_command, classes, typicality, end, status, limit_keys, confirmed, n_confirmed, work = loop
+    (k, surfacing, last_command, classes, typicality, end, status, limit_keys, confirmed, n_confirmed, work,
+     rows_done) = loop
     limit_s, stop_on_done, surfaced_depth = ends
     (times, o_eta, o_nu, o_current, o_tau, o_command, o_thrust, o_voltage, o_current_A, o_speed, o_e, o_heading,
      o_fuzzy, o_class, o_typicality, o_k, o_e_dot, o_done, o_arrived) = out
@@ -219,6 +220,7 @@ def loop_steps(s, rows, phase, t, dt, k_phys, t_python, t_return, ends, state, c
         o_typicality[s] = _typicality_of(mon, typicality).reshape(n, m)
         o_class[s] = classes
         s += 1
+        rows_done[0] = s
         if surfacing[0] and eta[0, 2] <= surfaced_depth:
             end[0] = END_SURFACED
         elif done[0] and stop_on_done and not surfacing[0]:

@@ -131,20 +131,25 @@ class ClosedLoop:
         self._noise = (np.zeros((0, 3, n, 6)), np.zeros(1, dtype=np.int64))
         self._loop = (self.k, self.surfacing, self.last_command, self.monitor.classes, self.monitor.typicality,
                       np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.full(n, np.nan),
-                      np.zeros(6 * n, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros((3, n, 6)))
+                      np.zeros(6 * n, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros((3, n, 6)),
+                      np.zeros(1, dtype=np.int64))
         self._stack_args = None
         self._phase = 0
         self._one = new_block(1, n)
-        #: The block ``run_block`` writes into, the rows of it complete so far
-        #: and the events raised with them, as (row, Event): the row is the step
-        #: that raised the event (the event comes before that step's values).
+        #: The block ``run_block`` writes into and the events raised with its
+        #: rows, as (row, Event): the row is the step that raised the event (the
+        #: event comes before that step's values); ``block_rows`` the rows complete.
         self.block = None
-        self.block_rows = 0
         self.block_events: list[tuple[int, Event]] = []
 
     @property
     def time(self) -> float:
         return self.engine.time
+
+    @property
+    def block_rows(self) -> int:
+        """The rows of ``block`` complete so far (kept by the compiled loop as they complete)."""
+        return int(self._loop[11][0]) if self.block is not None else 0
 
     @property
     def end(self) -> int:
@@ -153,6 +158,7 @@ class ClosedLoop:
 
     def control(self) -> tuple[dict, StepInfo, list[Event]]:
         self._loop[5][0] = END_NONE  # the end checks are the caller's here
+        self._loop[11][0] = 0
         rows, why, events = self._run(self._one, np.inf, False, np.inf, physics=False)
         self._raise_for(why)
         out = dict(zip(BLOCK, self._one))
@@ -179,9 +185,13 @@ class ClosedLoop:
         or DIVERGED (``raise_failure`` raises their error)."""
         if self.block is None or self.block[0].shape[0] != rows:
             self.block = new_block(rows, self.n)
-        self.block_rows, self.block_events = 0, []
+        self.clear_block()
         _, why, _ = self._run(self.block, limit_s, stop_on_done, t_return, physics=True)
         return why
+
+    def clear_block(self) -> None:
+        """The block's rows and events taken: none complete, none pending."""
+        self._loop[11][0], self.block_events = 0, []
 
     def raise_failure(self, why: int) -> None:
         self._raise_for(why)
@@ -206,8 +216,6 @@ class ClosedLoop:
                                    self._state, current, self._inflow, self.bank.kernel_state(), self._noise,
                                    self._mon, self._stack_args, self._loop, phys, out)
             self._phase = 0
-            if out is self.block:
-                self.block_rows = s
             if why == NOISE_USED:
                 self._noise = (self.bank.noise_draws(NOISE_BLOCK), np.zeros(1, dtype=np.int64))
             elif why == BOUNDARY:
@@ -338,7 +346,7 @@ def run_scenario(scenario, *, engine: str | None = None, recorder=None, time_lim
             series[name].append(values[name])
         e_abs_sum += float(np.abs(values["cross_track_error_m"]).sum())
         steps += k
-        loop.block_rows, loop.block_events = 0, []
+        loop.clear_block()
 
     rows = RECORD_BLOCK if recorder is not None else UNRECORDED_BLOCK
     try:

@@ -1,0 +1,128 @@
+"""The compiled closed loop (``twin.loop.loop_steps``): a run in blocks, the
+MuJoCo physics stepped inside the compiled call, is the run stepped one
+control step at a time with the physics stepped from Python
+(``ClosedLoop.control`` / ``advance``), bit for bit — through fault onsets,
+PFCM confirmations, reallocations, ramped faults under the oracle and a
+surfacing — and it hands the recorder every step before each event."""
+
+import numpy as np
+import pytest
+
+from twin.loop import BLOCK, END_NONE
+from twin.run import SERIES, ClosedLoop, run_scenario
+from twin.scenario import parse_scenario
+
+
+def scenario(faults, diagnosis="pfcm", time_limit_s=60.0, **extra):
+    data = {
+        "seed": 5,
+        "simulation": {"engine": "mujoco", "physics_dt_s": 0.005, "control_dt_s": 0.1, "time_limit_s": time_limit_s},
+        "initial": {"position_m": [0, 1, 2], "euler_deg": [0, 0, 10]},
+        "path": {"kind": "waypoints", "depth_m": 2.0, "waypoints": [[0, 0], [40, 0]]},
+        "current": {"kind": "uniform", "speed_mps": 0.04, "direction_deg": 90},
+        "faults": faults,
+        "diagnosis": {"kind": diagnosis},
+    }
+    data.update(extra)
+    return parse_scenario(data, name="loop")
+
+
+def stepped(sc, steps):
+    """The reference: ``steps`` control steps one at a time, physics from Python."""
+    loop = ClosedLoop(sc)
+    rows, events = [], []
+    for i in range(steps):
+        row, _, evs = loop.control()
+        rows.append(row)
+        events += evs
+        if i < steps - 1:
+            loop.advance()
+    return {name: np.concatenate([r[name] for r in rows]) for name in SERIES}, events
+
+
+CASES = {
+    # PFCM: the onset, the confirmed diagnosis and the reallocation, mid-block.
+    "pfcm_stuck": scenario([{"kind": "stuck", "thruster": "F5", "severity": 1.0, "onset_s": 12.3}]),
+    # The oracle with a ramped fault: Python at every step of the ramp.
+    "oracle_ramp": scenario([{"kind": "entwined", "thruster": "F2", "severity": 0.6, "onset_s": 8.0, "ramp_s": 3.0}],
+                            diagnosis="oracle"),
+    # Both vertical thrusters lost: the stack gives up and the vehicle floats up.
+    "surfacing": scenario([{"kind": "motor_fault", "thruster": "F1", "severity": 1.0, "onset_s": 5.0},
+                           {"kind": "motor_fault", "thruster": "F2", "severity": 1.0, "onset_s": 5.0}],
+                          diagnosis="oracle", time_limit_s=200.0),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_the_compiled_blocks_fly_the_run_of_single_steps(case):
+    sc = CASES[case]
+    r = run_scenario(sc)
+    ref, ref_events = stepped(sc, len(r.time_s))
+    for name in SERIES:
+        np.testing.assert_array_equal(r.series[name], ref[name], err_msg=name)
+    # The run's events are the single steps' plus how it ended.
+    assert [(e.time_s, e.kind, e.detail) for e in r.events[:-1]] == [(e.time_s, e.kind, e.detail) for e in ref_events]
+    kinds = [e.kind for e in r.events]
+    assert "fault_onset" in kinds and ("reallocation" in kinds or "diagnosis" in kinds)
+    if case == "surfacing":
+        assert kinds[-1] == "surfaced" and r.metrics["surfaced"]
+        assert r.series["eta"][-1, 2] <= 0.3
+    else:
+        assert kinds[-1] == "time_limit"
+
+
+def test_an_onset_stops_the_block_at_its_step():
+    # The onset's event is raised by the step at its time, in the middle of a block.
+    sc = CASES["pfcm_stuck"]
+    r = run_scenario(sc, time_limit_s=20.0)
+    onset = next(e for e in r.events if e.kind == "fault_onset")
+    assert onset.time_s == pytest.approx(12.3)
+    k = int(np.searchsorted(r.time_s, 12.3 - 1e-9))
+    # The stuck rotor: no thrust from the first bank step at the onset on, full thrust before it.
+    assert np.all(r.series["thrust_N"][k:, 4] == 0.0)
+    assert np.abs(r.series["thrust_N"][k - 1, 4]) > 0.0
+
+
+def test_the_recorder_gets_every_step_before_each_event():
+    calls = []
+
+    class Recorder:
+        def log_scene(self, *a):
+            pass
+
+        def append_block(self, times, values):
+            calls.append(("steps", float(times[0]), float(times[-1]), len(times)))
+
+        def add_event(self, ev):
+            calls.append(("event", ev.time_s, ev.kind))
+
+    r = run_scenario(CASES["pfcm_stuck"], recorder=Recorder())
+    assert sum(c[3] for c in calls if c[0] == "steps") == len(r.time_s)
+    last_step = -np.inf
+    for c in calls:
+        if c[0] == "steps":
+            assert c[1] > last_step  # in order, none twice
+            last_step = c[2]
+        elif c[2] == "time_limit":
+            assert last_step == pytest.approx(c[1])  # how the run ended follows its last step
+        else:
+            # every step before the event's is handed over, and not its own
+            assert c[1] - 0.1 - 1e-9 <= last_step < c[1] - 1e-9
+
+
+def test_a_block_ends_at_the_block_size_and_resumes_where_it_stopped():
+    # Two runs of the same steps in blocks of 7 and of 64 rows: the same steps.
+    sc = CASES["pfcm_stuck"]
+    runs = []
+    for rows in (7, 64):
+        loop = ClosedLoop(sc)
+        got = []
+        while True:
+            loop.run_block(rows, 30.0, False, np.inf)
+            block = dict(zip(BLOCK, loop.block))
+            got.append(block["eta"][:loop.block_rows].copy())
+            if loop.end != END_NONE:
+                break
+        runs.append(np.concatenate(got))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert len(runs[0]) == 301
