@@ -150,14 +150,18 @@ def loop_steps(s, rows, phase, t, dt, k_phys, t_python, t_return, ends, state, c
     n, m = eta.shape[0], A.shape[1]
     nu_c, inflow, command = work[0], work[1], work[2]
     flat = np.empty((8, n * m))  # the monitor's per-thruster inputs, vehicle by vehicle
-    while True:
+    why = -1
+    while why < 0:  # one exit (at the end): every array's reference dropped in one place
         if phase == 0:
             if s >= rows:
-                return s, BLOCK_FULL, t
+                why = BLOCK_FULL
+                break
             if t >= t_return - 1e-9:
-                return s, TIME_REACHED, t
+                why = TIME_REACHED
+                break
             if z_next[0] >= draws.shape[0]:
-                return s, NOISE_USED, t
+                why = NOISE_USED
+                break
             _read_state(phys, eta, nu, R)
             v_c, body_c, flow = current_and_inflow(t, eta, R, nu, kind, cparams, table, A)
             nu_c[:, :] = body_c
@@ -185,27 +189,31 @@ def loop_steps(s, rows, phase, t, dt, k_phys, t_python, t_return, ends, state, c
                                  flat[5], flat[6], flat[7])
             if code != 0:
                 status[0] = 30 + code
-                return s, FAILED, t
+                why = FAILED
+                break
             n_confirmed[0] = now.size
             confirmed[:now.size] = now
             due = now.size > 0 or t >= t_python - 1e-9
             for i in range(n):
                 due = due or np.rint(v_bus[i] * 20.0) != limit_keys[i]
             if due:
-                return s, BOUNDARY, t
+                why = BOUNDARY
+                break
         phase = 0
         e, e_dot, chi, d_chi, tau, stack_command, done, arrived, code = stack_step(eta, nu, nu_c, v_bus[:n], inflow,
                                                                                    dt, stack)
         if code != 0:
             status[0] = 10 + code
-            return s, FAILED, t
+            why = FAILED
+            break
         for i in range(n):
             for j in range(m):
                 command[i, j] = 0.0 if surfacing[i] else stack_command[i, j]
         code = bank_advance(bank, t, dt, command, inflow)
         if code != 0:
             status[0] = 20 + code
-            return s, FAILED, t
+            why = FAILED
+            break
         last_command[:, :] = command
         o_tau[s] = tau
         o_command[s] = command
@@ -228,12 +236,14 @@ def loop_steps(s, rows, phase, t, dt, k_phys, t_python, t_return, ends, state, c
         elif t + dt > limit_s + 1e-9:
             end[0] = END_TIME_LIMIT
         if end[0] != END_NONE:
-            return s, ENDED, t
-        if _empty_physics(phys):
-            return s, STEPPED, t
-        t, healthy = _advance(phys, bank_rows[3, :n], k_phys, t, kind, cparams, table)
-        if not healthy:
-            return s, DIVERGED, t
+            why = ENDED
+        elif _empty_physics(phys):
+            why = STEPPED
+        else:
+            t, healthy = _advance(phys, bank_rows[3, :n], k_phys, t, kind, cparams, table)
+            if not healthy:
+                why = DIVERGED
+    return s, why, t
 
 
 def _empty_physics(phys):
