@@ -15,7 +15,11 @@
 -->
 <mujoco model="auv">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.002" integrator="Euler" gravity="0 0 -9.81"/>
+  <!-- Nothing collides in open water (the seabed of scene.xml is visual): contacts and the
+       constraint solver are off, which changes no state and saves MuJoCo their stage per step. -->
+  <option timestep="0.002" integrator="Euler" gravity="0 0 -9.81">
+    <flag contact="disable" constraint="disable"/>
+  </option>
 
   <asset>
     <!-- A T200 nozzle: a ring of square section (supertorus, squareness 0.1) of mean radius 0.0425 m,
