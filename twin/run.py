@@ -212,9 +212,10 @@ class ClosedLoop:
                 for mine, theirs in zip(self._state, self.engine.state()):
                     mine[...] = theirs
             current = self.current.compiled(t + (rows - s + 1) * self.dt)
-            s, why, t = loop_steps(s, rows, self._phase, t, self.dt, self.k_steps, self._python_due(t), t_return, ends,
-                                   self._state, current, self._inflow, self.bank.kernel_state(), self._noise,
-                                   self._mon, self._stack_args, self._loop, phys, out)
+            # Floats and ints as such (an onset time read as an integer would compile a second kernel).
+            s, why, t = loop_steps(s, rows, self._phase, t, float(self.dt), int(self.k_steps), float(self._python_due(t)),
+                                   float(t_return), ends, self._state, current, self._inflow, self.bank.kernel_state(),
+                                   self._noise, self._mon, self._stack_args, self._loop, phys, out)
             self._phase = 0
             if why == NOISE_USED:
                 self._noise = (self.bank.noise_draws(NOISE_BLOCK), np.zeros(1, dtype=np.int64))
