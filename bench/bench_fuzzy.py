@@ -10,7 +10,10 @@ Prints the time per evaluation of
   own 21 (the tuner's candidates: their own output terms too);
 
 and of one scikit-fuzzy ``ControlSystemSimulation.compute()`` on the same
-rule base and universes, and the ratios (goal ≥ 100,000×). All are timed in
+rule base and universes, and the ratios (goal ≥ 100,000×); then where a
+1024-pair evaluation's time goes — the cut levels, and the aggregation
+max_j min(c_j, M_j) summed over the output nodes, which any exact centroid
+computes — against the goal's budget (compute()'s median / 10⁵). All are timed in
 interleaved rounds (one compute(), one timed call, ...) so that load from
 other processes falls on all; best and median are printed.
 
@@ -23,9 +26,10 @@ import argparse
 import statistics
 import time
 
+import numba
 import numpy as np
 
-from twin.control.fuzzy import FuzzyController, skfuzzy_reference
+from twin.control.fuzzy import FuzzyController, cut_levels, skfuzzy_reference
 
 GOAL = 100_000.0
 BATCH = 1024
@@ -111,6 +115,46 @@ def main() -> None:
             print(f"  {name:38s} {t * 1e6:9.3f} µs per evaluation   ratio {sk / t:9,.0f}×")
     print(f"goal: ≥ {GOAL:,.0f}× scikit-fuzzy's compute()")
     print(f"max |Δψ + u_skfuzzy| over {len(sk_at)} inputs: {gap:.2e} rad")
+
+    # Where a 1024-pair evaluation's time goes, against the goal's budget.
+    means, widths, e_grid, e_dot_grid, y, out_mfs = controller.kernel_rows()
+    cuts = np.empty((7, BATCH))
+    sums = np.empty((2, BATCH))
+    stages = {
+        "cut levels (steps 1-3: 28 input Gaussians, 49 rules)":
+            lambda: cut_levels(e, e_dot, means, widths, e_grid, e_dot_grid, cuts),
+        f"aggregation alone (max_j min(c_j, M_j) and its sums on {y.size} nodes)":
+            lambda: aggregate(y, out_mfs[0], cuts, sums),
+        "the whole evaluation": lambda: controller.evaluate(e, e_dot, check=False),
+    }
+    for f in stages.values():
+        f()
+    best = {name: min(timed(f) for _ in range(args.rounds)) / BATCH for name, f in stages.items()}
+    budget = statistics.median(times["sk"]) / GOAL
+    print(f"[stages, best of {args.rounds}; the goal's budget: {budget * 1e9:.0f} ns per evaluation]")
+    for name, t in best.items():
+        print(f"  {name:70s} {t * 1e9:7.0f} ns = {t / budget:5.2f} × the budget")
+
+
+def timed(f) -> float:
+    t0 = time.perf_counter()
+    f()
+    return time.perf_counter() - t0
+
+
+@numba.njit(fastmath={"reassoc", "nsz"}, cache=True)
+def aggregate(y, mfs, cuts, sums):
+    """The part of the centroid no exact method avoids: A_k = max_j min(c_j, M_jk)
+    at every output node, with Σ A_k and Σ y_k A_k, per pair (columns of cuts)."""
+    for i in range(cuts.shape[1]):
+        area = moment = 0.0
+        for k in range(y.size):
+            a = 0.0
+            for j in range(7):
+                a = max(a, min(cuts[j, i], mfs[j, k]))
+            area += a
+            moment += y[k] * a
+        sums[0, i], sums[1, i] = area, moment
 
 
 if __name__ == "__main__":
