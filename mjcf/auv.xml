@@ -16,9 +16,10 @@
 <mujoco model="auv">
   <compiler angle="radian" autolimits="true"/>
   <!-- Nothing collides in open water (the seabed of scene.xml is visual): contacts and the
-       constraint solver are off, which changes no state and saves MuJoCo their stage per step. -->
+       constraint solver are off, which changes no state and saves MuJoCo their stage per step.
+       No auto-reset: an unstable state stays, for the twin's divergence error to report. -->
   <option timestep="0.002" integrator="Euler" gravity="0 0 -9.81">
-    <flag contact="disable" constraint="disable"/>
+    <flag contact="disable" constraint="disable" autoreset="disable"/>
   </option>
 
   <asset>

@@ -126,3 +126,18 @@ def test_a_block_ends_at_the_block_size_and_resumes_where_it_stopped():
         runs.append(np.concatenate(got))
     np.testing.assert_array_equal(runs[0], runs[1])
     assert len(runs[0]) == 301
+
+
+def test_a_divergence_inside_a_block_reports_its_step_and_keeps_the_rows_before_it():
+    from twin.errors import DivergenceError
+    from twin.loop import DIVERGED
+
+    loop = ClosedLoop(CASES["pfcm_stuck"])
+    loop.run_block(64, 30.0, False, np.inf)
+    loop.engine.data.qvel[2] = 1e5  # a heave of 100 km/s: the split's next steps blow up
+    why = loop.run_block(64, 30.0, False, np.inf)
+    assert why == DIVERGED and loop.block_rows == 1  # the step whose physics diverged is kept
+    with pytest.raises(DivergenceError, match="MuJoCo twin diverged at t = 6.4") as exc:
+        loop.raise_failure(why)
+    # MuJoCo does not reset the data (auto-reset off): the state is the diverged one.
+    assert 6.4 < exc.value.time_s < 6.5 and abs(exc.value.state["qvel"][2]) > 1e5

@@ -37,18 +37,18 @@ from twin.control.fuzzy import FuzzyController
 from twin.control.stack import ARRIVAL_RADIUS_M, ControlStack, StepInfo, inflow_matrix
 from twin.control.tuned import default_tuned_params, load_tuned_params
 from twin.diagnosis.base import LoopMonitor
+from twin.diagnosis.monitor import raise_for_monitor_status
 from twin.diagnosis.online import PfcmMonitor
 from twin.diagnosis.oracle import FaultUnawareMonitor, OracleMonitor
 from twin.engines.analytic import AnalyticEngine
 from twin.engines.base import Engine
 from twin.engines.mujoco import MujocoEngine
-from twin.diagnosis.monitor import raise_for_monitor_status
 from twin.errors import ParameterError
 from twin.faults import THRUSTER_NAMES
-from twin.metrics import track_length, tracking_statistics
-from twin.result import Event, RunResult
 from twin.loop import (BLOCK, BLOCK_FULL, BOUNDARY, DIVERGED, END_COMPLETED, END_NONE, END_OFF_PATH, END_SURFACED,
                        ENDED, FAILED, NOISE_USED, STEPPED, TIME_REACHED, loop_steps, new_block)
+from twin.metrics import track_length, tracking_statistics
+from twin.result import Event, RunResult
 from twin.thruster import ThrusterBank, ThrusterParams, raise_for_bank_status, raise_for_status
 from twin.vehicle import fleet_model, load_vehicle
 
@@ -160,7 +160,7 @@ class ClosedLoop:
         self._loop[5][0] = END_NONE  # the end checks are the caller's here
         self._loop[11][0] = 0
         rows, why, events = self._run(self._one, np.inf, False, np.inf, physics=False)
-        self._raise_for(why)
+        self.raise_failure(why)
         out = dict(zip(BLOCK, self._one))
         row = {name: out[name][0].copy() for name in SERIES}
         info = StepInfo(*(out[name][0].copy() for name in ("cross_track_error_m", "e_dot", "heading_ref_rad",
@@ -192,9 +192,6 @@ class ClosedLoop:
     def clear_block(self) -> None:
         """The block's rows and events taken: none complete, none pending."""
         self._loop[11][0], self.block_events = 0, []
-
-    def raise_failure(self, why: int) -> None:
-        self._raise_for(why)
 
     def _run(self, out, limit_s, stop_on_done, t_return, physics: bool):
         """``loop_steps`` from row 0 of ``out`` until it returns what the caller
@@ -280,8 +277,8 @@ class ClosedLoop:
         self._stack_args = self.stack.kernel_args(self.k, supply)
         self._loop[7][:] = np.rint(supply * 20.0)
 
-    def _raise_for(self, why: int) -> None:
-        """The error of a FAILED or DIVERGED return (nothing for the others)."""
+    def raise_failure(self, why: int) -> None:
+        """The error of a FAILED or DIVERGED return of ``run_block`` (nothing for the others)."""
         if why == DIVERGED:
             self.engine.raise_divergence()
         if why == FAILED:
@@ -289,9 +286,10 @@ class ClosedLoop:
             kind, status = divmod(code, 10)
             if kind == 1:
                 raise_for_status(status, self.bank.last.supply_V, "thrust_N")
-            if kind == 2:
+            elif kind == 2:
                 raise_for_bank_status(status, self.time + self.dt, self.bank.omega)
-            raise_for_monitor_status(status, 6 * self.n)
+            else:
+                raise_for_monitor_status(status, 6 * self.n)
 
 
 def _unique_rows(k: np.ndarray, rows) -> list[int]:
