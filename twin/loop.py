@@ -72,7 +72,7 @@ def _read_state(phys, eta, nu, R):
     """(η, ν, R) of the engine: read from its compiled physics, or left as the caller set them (no physics)."""
 
 
-@overload(_read_state)
+@overload(_read_state, inline="always")
 def _read_state_impl(phys, eta, nu, R):
     if _empty(phys):
         return lambda phys, eta, nu, R: None
@@ -83,7 +83,7 @@ def _advance(phys, thrust, k, t, kind, cparams, table):
     """(end time, healthy) of k compiled physics steps; (t, True) without compiled physics."""
 
 
-@overload(_advance)
+@overload(_advance, inline="always")
 def _advance_impl(phys, thrust, k, t, kind, cparams, table):
     if _empty(phys):
         return lambda phys, thrust, k, t, kind, cparams, table: (t, True)
@@ -94,7 +94,7 @@ def _monitor(mon, expect, command, supply, voltage, current, speed, inflow, n_ha
     """(status, confirmed) of the compiled monitor; none (nothing to do) for an empty tuple."""
 
 
-@overload(_monitor)
+@overload(_monitor, inline="always")
 def _monitor_impl(mon, expect, command, supply, voltage, current, speed, inflow, n_hat, i_hat, v_hat):
     if _empty(mon):
         return (lambda mon, expect, command, supply, voltage, current, speed, inflow, n_hat, i_hat, v_hat:
@@ -107,7 +107,7 @@ def _typicality_of(mon, loop_typicality):
     """The typicality (6 n,) the row records: the compiled monitor's, else the loop's."""
 
 
-@overload(_typicality_of)
+@overload(_typicality_of, inline="always")
 def _typicality_of_impl(mon, loop_typicality):
     if _empty(mon):
         return lambda mon, loop_typicality: loop_typicality.reshape(-1)
@@ -250,7 +250,7 @@ def _empty_physics(phys):
     """Whether the engine has no compiled physics (the caller steps it)."""
 
 
-@overload(_empty_physics)
+@overload(_empty_physics, inline="always")
 def _empty_physics_impl(phys):
     empty = _empty(phys)
     return lambda phys: empty

@@ -1004,7 +1004,7 @@ def raise_for_bank_status(status, t_end, omega) -> None:
         raise DivergenceError("thruster rotor speed is not finite", time_s=t_end, state=omega)
 
 
-@_njit
+@numba.njit(cache=True, error_model="numpy", inline="always")  # inlined where compiled code calls it
 def bank_advance(bank, t, dt, command, inflow):
     """``_bank_step`` from t over dt on the bank's ``kernel_state``, its rows and
     bus voltages replaced in place; returns the status."""

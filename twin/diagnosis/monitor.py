@@ -499,7 +499,7 @@ def _monitor_update(P, det, min_speed, forget, clf, healthy, expect, gap_V, comm
                        confirm, recover, cls, pending, streak, tail_kept, held, acc)
 
 
-@_njit
+@numba.njit(cache=True, error_model="numpy", inline="always")  # inlined where compiled code calls it
 def monitor_update(mon, expect, command, supply, voltage, current, speed, inflow, n_hat, i_hat, v_hat):
     """``_monitor_update`` on a monitor's ``kernel_args``: (status, confirmed thrusters)."""
     (P, det, min_speed, forget, clf, healthy, gap_V, sample, window, window_terms, count, held, acc, chi2, typicality,

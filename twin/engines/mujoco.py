@@ -170,14 +170,14 @@ def _fleet_state(qpos, qvel, qadr, dofs, eta, nu, R):
         fossen_state_from_mujoco(qpos[qadr[v]:qadr[v] + 7], qvel[dofs[v]:dofs[v] + 6], eta[v], nu[v], R[v])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def physics_state(phys, eta, nu, R):
     """(η, ν, R) of every vehicle of a ``MujocoEngine.kernel_physics`` tuple into eta, nu (n, 6), R (n, 3, 3)."""
     (_, _, _, _, dofs, _, qpos, qvel, _, _, _, _, _, _, _, _, _, _, qadr, _) = phys
     _fleet_state(qpos, qvel, qadr, dofs, eta, nu, R)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def physics_advance(phys, thrust, k, t, kind, cparams, table):
     """Hold the thruster forces thrust (n, m) (N, into ``ctrl``) over k physics
     steps (``substeps``) of a ``MujocoEngine.kernel_physics`` tuple from time t
