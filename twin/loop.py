@@ -32,7 +32,7 @@ from numba import types
 from numba.extending import overload
 
 from twin.control.stack import current_and_inflow, stack_step
-from twin.diagnosis.monitor import EXPECT_RESCALED, monitor_update
+from twin.diagnosis.monitor import EXPECT_RESCALED, KERNEL_TYPICALITY, monitor_update
 from twin.engines.mujoco import physics_advance, physics_state
 from twin.thruster import _add_noise, bank_advance
 
@@ -49,7 +49,7 @@ DIVERGED = 7  # the physics left a non-finite state or raised an instability war
 # How the run of vehicle 0 ended (loop[5]).
 END_NONE, END_SURFACED, END_COMPLETED, END_OFF_PATH, END_TIME_LIMIT = range(5)
 
-# The out block's arrays, in order (each (rows, n, ...) but TIMES (rows,)).
+# The out block's arrays, in order (each (rows, n, ...) but time_s (rows,)).
 BLOCK = ("time_s", "eta", "nu", "current_mps", "tau", "command", "thrust_N", "voltage_V", "current_A", "speed_rps",
          "cross_track_error_m", "heading_ref_rad", "fuzzy_output", "diagnosis_class", "typicality",
          "effectiveness", "e_dot", "done", "arrived")
@@ -111,7 +111,7 @@ def _typicality_of(mon, loop_typicality):
 def _typicality_of_impl(mon, loop_typicality):
     if _empty(mon):
         return lambda mon, loop_typicality: loop_typicality.reshape(-1)
-    return lambda mon, loop_typicality: mon[14]
+    return lambda mon, loop_typicality: mon[KERNEL_TYPICALITY]
 
 
 @numba.njit(cache=True)
@@ -131,8 +131,9 @@ def loop_steps(s, rows, phase, t, dt, k_phys, t_python, t_return, ends, state, c
     (n,), last command (n, 6), classes (n, 6), typicality (n, 6) of a monitor
     that is not compiled, end (1,), status (1,), limit keys (n,),
     confirmed (6 n,), confirmed count (1,), work (3, n, 6) = ν_c, inflow and
-    a command, rows done (1,): the rows complete, kept as they complete); phys = the engine's ``kernel_physics`` (k_phys steps per
-    control step) or (): the caller steps the engine.
+    a command, rows done (1,): the rows complete, kept as they complete);
+    phys = the engine's ``kernel_physics`` (k_phys steps per control step)
+    or (): the caller steps the engine.
 
     At BOUNDARY Python is due: a diagnosis was confirmed (loop[8][:loop[9][0]]),
     a vehicle's supply voltage left its 0.05 V bin (``ControlStack.limit_rows``;

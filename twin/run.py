@@ -37,7 +37,7 @@ from twin.control.fuzzy import FuzzyController
 from twin.control.stack import ARRIVAL_RADIUS_M, ControlStack, StepInfo, inflow_matrix
 from twin.control.tuned import default_tuned_params, load_tuned_params
 from twin.diagnosis.base import LoopMonitor
-from twin.diagnosis.monitor import raise_for_monitor_status
+from twin.diagnosis.monitor import KERNEL_TYPICALITY, raise_for_monitor_status
 from twin.diagnosis.online import PfcmMonitor
 from twin.diagnosis.oracle import FaultUnawareMonitor, OracleMonitor
 from twin.engines.analytic import AnalyticEngine
@@ -223,7 +223,7 @@ class ClosedLoop:
                 self.advance()
             else:
                 if self._compiled_monitor:
-                    self.monitor.typicality[:] = self._mon[14].reshape(n, 6)
+                    self.monitor.typicality[:] = self._mon[KERNEL_TYPICALITY].reshape(n, 6)
                 return s, why, events
 
     def _python_due(self, t: float) -> float:

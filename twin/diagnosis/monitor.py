@@ -499,6 +499,9 @@ def _monitor_update(P, det, min_speed, forget, clf, healthy, expect, gap_V, comm
                        confirm, recover, cls, pending, streak, tail_kept, held, acc)
 
 
+KERNEL_TYPICALITY = 14  # the typicality (n,) in ``Monitor.kernel_args``
+
+
 @numba.njit(cache=True, error_model="numpy", inline="always")  # inlined where compiled code calls it
 def monitor_update(mon, expect, command, supply, voltage, current, speed, inflow, n_hat, i_hat, v_hat):
     """``_monitor_update`` on a monitor's ``kernel_args``: (status, confirmed thrusters)."""
@@ -1051,7 +1054,7 @@ class Monitor:
 
     def kernel_args(self) -> tuple:
         """The monitor's constants and state as ``monitor_update`` takes them
-        (the state arrays are updated in place)."""
+        (the state arrays are updated in place; the typicality at ``KERNEL_TYPICALITY``)."""
         return (self.params._core, self._det, self.min_speed_rps, 1.0 - 1.0 / self.memory, self._clf, self._healthy,
                 5.0 * self.noise.voltage_V, self._sample, self._window, self._window_terms, self._count, self._held,
                 self._acc, self._chi2, self._typicality, self._vote_args, self._prototype_code, self._class,
