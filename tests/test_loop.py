@@ -141,3 +141,37 @@ def test_a_divergence_inside_a_block_reports_its_step_and_keeps_the_rows_before_
         loop.raise_failure(why)
     # MuJoCo does not reset the data (auto-reset off): the state is the diverged one.
     assert 6.4 < exc.value.time_s < 6.5 and abs(exc.value.state["qvel"][2]) > 1e5
+
+
+def test_the_oracle_looked_at_only_when_due_gives_the_run_of_looking_every_step(monkeypatch):
+    # Without next_update_s a monitor is updated at every step (the loop's
+    # generic path, with the telemetry); the oracle's next_update_s must not
+    # miss a step where its effectiveness changes.
+    import twin.run
+
+    class EveryStep:
+        def __init__(self, oracle):
+            self.oracle, self.k, self.classes, self.typicality = oracle, oracle.k, oracle.classes, oracle.typicality
+            self.calls = 0
+
+        def update(self, t, telemetry):
+            self.calls += 1
+            assert telemetry["voltage_V"].shape == (1, 6)
+            return self.oracle.update(t, telemetry)
+
+    made = []
+    real = twin.run.make_monitor
+
+    def every_step(*a):
+        made.append(EveryStep(real(*a)))
+        return made[-1]
+
+    sc = CASES["oracle_ramp"]
+    due = run_scenario(sc)
+    monkeypatch.setattr(twin.run, "make_monitor", every_step)
+    each = run_scenario(sc)
+    assert made[0].calls == len(each.time_s)
+    for name in SERIES:
+        np.testing.assert_array_equal(due.series[name], each.series[name], err_msg=name)
+    assert [(e.time_s, e.kind, e.detail) for e in due.events] == [(e.time_s, e.kind, e.detail) for e in each.events]
+    assert any(e.kind == "diagnosis" for e in due.events)

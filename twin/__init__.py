@@ -9,6 +9,7 @@ nearly all of them), so an edit anywhere in the package must renew them all.
 
 import hashlib
 import os
+import shutil
 from pathlib import Path
 
 import numba
@@ -62,14 +63,7 @@ def _use_compile_cache() -> None:
     if own:
         for old in folder.parent.iterdir():
             if old.is_dir() and old != folder and len(old.name) == 16:
-                _remove_tree(old)
-
-
-def _remove_tree(folder: Path) -> None:
-    """Delete a cache folder; one that is in use or already gone is left."""
-    import shutil
-
-    shutil.rmtree(folder, ignore_errors=True)
+                shutil.rmtree(old, ignore_errors=True)  # one in use or already gone is left
 
 
 _use_compile_cache()
