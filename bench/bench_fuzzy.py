@@ -117,12 +117,13 @@ def main() -> None:
     print(f"max |Δψ + u_skfuzzy| over {len(sk_at)} inputs: {gap:.2e} rad")
 
     # Where a 1024-pair evaluation's time goes, against the goal's budget.
-    means, widths, e_grid, e_dot_grid, y, out_mfs = controller.kernel_rows()
+    rows = controller.kernel_rows()
+    y, out_mfs = rows[9], rows[10]
     cuts = np.empty((7, BATCH))
     sums = np.empty((2, BATCH))
     stages = {
-        "cut levels (steps 1-3: 28 input Gaussians, 49 rules)":
-            lambda: cut_levels(e, e_dot, means, widths, e_grid, e_dot_grid, cuts),
+        "cut levels (steps 1-3: 14 sampled input terms, 49 rules)":
+            lambda: cut_levels(e, e_dot, rows, cuts),
         f"aggregation alone (max_j min(c_j, M_j) and its sums on {y.size} nodes)":
             lambda: aggregate(y, out_mfs[0], cuts, sums),
         "the whole evaluation": lambda: controller.evaluate(e, e_dot, check=False),

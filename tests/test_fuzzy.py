@@ -15,6 +15,7 @@ from twin.control.fuzzy import (
     FuzzyParams,
     auto_widths,
     centroid,
+    peak_nodes,
     skfuzzy_reference,
 )
 from twin.errors import DataError, ParameterError
@@ -174,8 +175,10 @@ def test_centroid_matches_scikit_fuzzy_on_any_cuts(params):
     cuts[:, 150] = 0.0
     cuts[:, 151:180] = 10.0 ** rng.uniform(-320, 0, (7, 29))
     means, widths = np.array(params.out_means), params.widths_out
+    peaks = np.empty(7, np.intp)
+    peak_nodes(y, means, peaks)
     agg, cells, zs = np.empty(y.size), np.empty(14, np.intp), np.empty(14)
-    ours = np.array([centroid(y, mfs, means, widths, c.copy(), agg, cells, zs) for c in cuts.T])
+    ours = np.array([centroid(y, mfs, means, widths, peaks, c.copy(), agg, cells, zs) for c in cuts.T])
     expected = np.zeros(cuts.shape[1])
     for i, c in enumerate(cuts.T):
         if not c.any():
@@ -298,6 +301,27 @@ def test_evaluate_batch_row_equals_its_own_controller(params):
     np.testing.assert_array_equal(controller.evaluate_batch(own, e, e_dot), controller.evaluate(e, e_dot))
     np.testing.assert_array_equal(controller.evaluate_batch(np.tile(params.means, (n, 1)), e, e_dot),
                                   controller.evaluate(e, e_dot))
+
+
+def test_a_batch_samples_each_distinct_row_once():
+    # Sweeps batch many vehicles on a few controllers: the input and the
+    # output terms are sampled once per distinct row (78 kB of input tables
+    # each), and row_of / out_of send every pair to its own.
+    rng = np.random.default_rng(8)
+    params = FuzzyParams()
+    three = np.concatenate([random_means(rng, 3, params), np.tile(params.means[14:], (3, 1))], axis=1)
+    three[2, 14:] = np.array(params.out_means) * 0.9
+    pick = np.array([2, 0, 0, 1, 2, 2, 1, 0])
+    means = three[pick]
+    controller = FuzzyController(params)
+    row_of, in_means, _, e_terms, _, e_dot_terms, out_of, out_means = controller.kernel_rows(means)[:8]
+    assert in_means.shape == (3, 14) and e_terms.shape == (3, params.n_e, 7) and e_dot_terms.shape == (3, params.n_e_dot, 7)
+    assert out_means.shape == (2, 7)
+    np.testing.assert_array_equal(in_means[row_of], means[:, :14])
+    np.testing.assert_array_equal(out_means[out_of], means[:, 14:])
+    e, e_dot = rng.uniform(-4, 4, pick.size), rng.uniform(-0.2, 0.2, pick.size)
+    single = [float(FuzzyController(params.with_means(m)).evaluate(a, b)) for m, a, b in zip(means, e, e_dot)]
+    np.testing.assert_array_equal(controller.evaluate_batch(means, e, e_dot), single)
 
 
 def test_widths_from_means():

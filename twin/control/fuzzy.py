@@ -59,6 +59,9 @@ the universe, so |Δψ| stays below 80° even when PB fires fully.
 Compute. Steps 1–5 are written once, as loops over plain arrays compiled
 by numba (``mamdani``), for one (e, ė) pair and for n pairs alike; a batch
 row may carry its own means (``evaluate_batch``, the tuner's candidates).
+As scikit-fuzzy does, the terms are sampled on their universes once, when
+a controller (or a batch's distinct rows) is set up, and step 2 reads the
+two nodes around the input from those tables.
 """
 
 from __future__ import annotations
@@ -87,6 +90,11 @@ TABLE_1 = (
 
 # RULES[a, b] = index in TERMS of the output term of rule (e = a, ė = b).
 RULES = np.array([[TERMS.index(label) for label in row] for row in TABLE_1], dtype=np.intp)
+# The 49 rules grouped by output term: rules RULE_START[j]..RULE_START[j+1]−1
+# of (RULE_E, RULE_E_DOT) have consequent j.
+_BY_TERM = np.argsort(RULES.reshape(-1), kind="stable")
+RULE_E, RULE_E_DOT = _BY_TERM // 7, _BY_TERM % 7
+RULE_START = np.searchsorted(RULES.reshape(-1)[_BY_TERM], np.arange(8))
 
 # Full width at half maximum of a Gaussian over σ: σ = gap / FWHM makes
 # neighbours cross at μ = 0.5.
@@ -260,22 +268,6 @@ def gaussian(x, mean, sigma):
 
 
 @numba.njit(**_JIT)
-def _gaussian_rows(x, mean, sigma, out):
-    for i in range(x.size):
-        out[i] = gaussian(x[i], mean[i], sigma[i])
-
-
-def gaussmf(x, mean, sigma):
-    """``gaussian`` on arrays that broadcast together (a numba ufunc would be
-    recompiled in every process, so a compiled loop is used)."""
-    x, mean, sigma = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x, mean, sigma)))
-    out = np.empty(x.shape)
-    _gaussian_rows(np.ascontiguousarray(x).reshape(-1), np.ascontiguousarray(mean).reshape(-1),
-                   np.ascontiguousarray(sigma).reshape(-1), out.reshape(-1))
-    return out
-
-
-@numba.njit(**_JIT)
 def grid_cell(x, grid):
     """Index k of the cell [grid[k], grid[k+1]] of the uniform grid (K,) that
     holds x ∈ [grid[0], grid[-1]] (a node may land in either neighbouring
@@ -285,39 +277,50 @@ def grid_cell(x, grid):
 
 
 @numba.njit(**_JIT)
-def fuzzify(x, grid, means, sigmas, mu):
-    """Step 2: memberships mu (7,) of x in the Gaussian terms (means, sigmas
-    (7,), x's unit) sampled on the uniform grid: in the cell [x0, x1] holding
-    x, μ_i = μ_i(x0) + (μ_i(x1) − μ_i(x0)) t with t = (x − x0) / (x1 − x0)."""
+def sample_terms(grid, means, sigmas, table):
+    """The 7 Gaussian terms (means, sigmas (7,), the grid's unit) sampled on
+    the grid (K,), node by node: table[k, i] = μ_i(grid[k]) (K, 7) written —
+    the sampled MFs scikit-fuzzy holds, the node's 7 values side by side."""
+    for k in range(grid.size):
+        for i in range(7):
+            table[k, i] = gaussian(grid[k], means[i], sigmas[i])
+
+
+@numba.njit(**_JIT)
+def fuzzify(x, grid, table, mu):
+    """Step 2: memberships mu (7,) of x in the terms sampled on the uniform
+    grid (``sample_terms``' table (K, 7)): in the cell [x0, x1] holding x,
+    μ_i = μ_i(x0) + (μ_i(x1) − μ_i(x0)) t with t = (x − x0) / (x1 − x0)."""
     k = grid_cell(x, grid)
     x0, x1 = grid[k], grid[k + 1]
     t = (x - x0) / (x1 - x0)
     for i in range(7):
-        f0 = gaussian(x0, means[i], sigmas[i])
-        mu[i] = f0 + (gaussian(x1, means[i], sigmas[i]) - f0) * t
+        f0 = table[k, i]
+        mu[i] = f0 + (table[k + 1, i] - f0) * t
 
 
 @numba.njit(**_JIT)
 def fire_rules(mu_e, mu_e_dot, cuts):
     """Step 3: cut c_j (7,) of each output term NB..PB, the max over the
     Table 1 rules (a, b) with consequent j of min(μ_e[a], μ_ė[b])."""
-    cuts[:] = 0.0
-    for a in range(7):
-        for b in range(7):
-            j = RULES[a, b]
-            cuts[j] = max(cuts[j], min(mu_e[a], mu_e_dot[b]))
+    for j in range(7):
+        c = 0.0
+        for r in range(RULE_START[j], RULE_START[j + 1]):
+            c = max(c, min(mu_e[RULE_E[r]], mu_e_dot[RULE_E_DOT[r]]))
+        cuts[j] = c
 
 
 @numba.njit(**_JIT)
-def rule_cuts(e, e_dot, means, widths, e_grid, e_dot_grid, mu_e, mu_e_dot, cuts):
+def rule_cuts(e, e_dot, means, e_grid, e_terms, e_dot_grid, e_dot_terms, mu_e, mu_e_dot, cuts):
     """Steps 1–3 for one pair e (m), ė (m/s): cuts (7,) of the output terms.
 
-    means, widths: a row of ``mamdani``'s (its first 14 entries, the input
-    terms'); mu_e, mu_e_dot (7,) scratch for the memberships."""
+    means: a row of the kernel rows (its first 14 entries, the input terms'
+    λ, β); e_terms, e_dot_terms their ``sample_terms`` tables on e_grid,
+    e_dot_grid; mu_e, mu_e_dot (7,) scratch for the memberships."""
     e = min(max(e, means[0]), means[6])
     e_dot = min(max(e_dot, means[7]), means[13])
-    fuzzify(e, e_grid, means[:7], widths[:7], mu_e)
-    fuzzify(e_dot, e_dot_grid, means[7:14], widths[7:14], mu_e_dot)
+    fuzzify(e, e_grid, e_terms, mu_e)
+    fuzzify(e_dot, e_dot_grid, e_dot_terms, mu_e_dot)
     fire_rules(mu_e, mu_e_dot, cuts)
 
 
@@ -349,11 +352,12 @@ def _fall_cell(m, c, k, p):
 
 
 @numba.njit(fastmath={"reassoc", "nsz"}, **_JIT)
-def centroid(y, mfs, means, widths, cuts, agg, cells, zs):
+def centroid(y, mfs, means, widths, peaks, cuts, agg, cells, zs):
     """Steps 4–5: centroid u (y's unit) of A(x) = max_j min(c_j, M_j(x)).
 
     y (K,) uniform output grid, step h; mfs (7, K) the Gaussian output MFs
-    sampled on it, means and widths (7,) theirs; cuts (7,) in [0, 1]; agg
+    sampled on it, means and widths (7,) theirs, peaks (7,) the node nearest
+    each mean (``peak_nodes``); cuts (7,) in [0, 1]; agg
     (K,), cells (14,) and zs (14,) scratch.
 
     On the grid alone, A is piecewise linear between the nodes, so the
@@ -392,8 +396,7 @@ def centroid(y, mfs, means, widths, cuts, agg, cells, zs):
     # The crossings, as (cell, z).
     n = 0
     for j in range(7):
-        c, m = cuts[j], mfs[j]
-        p = min(max(int(math.floor((means[j] - y[0]) / h + 0.5)), 0), K - 1)  # the node nearest the mean
+        c, m, p = cuts[j], mfs[j], peaks[j]
         if c == 0.0 or m[p] < c:
             continue
         half = widths[j] * math.sqrt(-2.0 * math.log(c))
@@ -432,42 +435,81 @@ def centroid(y, mfs, means, widths, cuts, agg, cells, zs):
 
 
 @numba.njit(**_JIT)
-def mamdani(e, e_dot, means, widths, e_grid, e_dot_grid, y, out_mfs, u):
-    """Steps 1–5 for n pairs: u (n,) Table 1's output (rad; Δψ = −u).
-
-    e, e_dot    (n,) cross-track error (m) and its rate (m/s)
-    means       (m, 21) rows [λ1..λ7, β1..β7, γ1..γ7] (m, m/s, rad), m = 1
-                (shared by all pairs) or n (pair i uses row i)
-    widths      (m, 21) the terms' widths σ, as means
-    e_grid, e_dot_grid, y   the uniform grids of e, ė and u (m, m/s, rad)
-    out_mfs     (m', 7, K) output MFs sampled on y from the rows' γ and σ,
-                m' = 1 (shared) or n
-    u           (n,) written
-    """
-    mu_e, mu_e_dot, cuts = np.empty(7), np.empty(7), np.empty(7)
-    agg, cells, zs = np.empty(y.size), np.empty(14, np.intp), np.empty(14)
-    for i in range(e.size):
-        r = i if means.shape[0] > 1 else 0
-        o = i if out_mfs.shape[0] > 1 else 0
-        rule_cuts(e[i], e_dot[i], means[r], widths[r], e_grid, e_dot_grid, mu_e, mu_e_dot, cuts)
-        u[i] = centroid(y, out_mfs[o], means[r, 14:], widths[r, 14:], cuts, agg, cells, zs)
+def peak_nodes(y, means, peaks):
+    """peaks (7,) written: the node of the uniform grid y nearest each of
+    the 7 means (clipped to the grid)."""
+    h = (y[-1] - y[0]) / (y.size - 1)
+    for j in range(7):
+        peaks[j] = min(max(int(math.floor((means[j] - y[0]) / h + 0.5)), 0), y.size - 1)
 
 
 @numba.njit(**_JIT)
-def cut_levels(e, e_dot, means, widths, e_grid, e_dot_grid, cuts):
+def mamdani(e, e_dot, rows, u):
+    """Steps 1–5 for n pairs: u (n,) Table 1's output (rad; Δψ = −u).
+
+    e, e_dot  (n,) cross-track error (m) and its rate (m/s)
+    rows      the kernel rows (``FuzzyController.kernel_rows``): (row_of,
+              in_means, e_grid, e_terms, e_dot_grid, e_dot_terms, out_of,
+              out_means, out_widths, y, out_mfs, peaks) —
+              row_of      (n,) the input row pair i uses, or (0,): row 0 for all
+              in_means    (m, 14) rows [λ1..λ7, β1..β7] (m, m/s)
+              e_grid, e_dot_grid      the uniform grids of e and ė
+              e_terms, e_dot_terms    (m, K_e, 7), (m, K_ė, 7) the input
+                          terms sampled on them (``sample_terms``)
+              out_of      (n,) the output row pair i uses, or (0,): row 0
+              out_means, out_widths   (m', 7) rows [γ1..γ7] (rad) and σ
+              y           the uniform grid of u (rad)
+              out_mfs     (m', 7, K) the output terms sampled on y
+              peaks       (m', 7) the node of y nearest each γ (``peak_nodes``)
+    u         (n,) written
+    """
+    row_of, in_means, e_grid, e_terms, e_dot_grid, e_dot_terms, out_of, out_means, out_widths, y, out_mfs, peaks = rows
+    mu_e, mu_e_dot, cuts = np.empty(7), np.empty(7), np.empty(7)
+    agg, cells, zs = np.empty(y.size), np.empty(14, np.intp), np.empty(14)
+    for i in range(e.size):
+        r = row_of[i] if row_of.size > 0 else 0
+        o = out_of[i] if out_of.size > 0 else 0
+        rule_cuts(e[i], e_dot[i], in_means[r], e_grid, e_terms[r], e_dot_grid, e_dot_terms[r], mu_e, mu_e_dot, cuts)
+        u[i] = centroid(y, out_mfs[o], out_means[o], out_widths[o], peaks[o], cuts, agg, cells, zs)
+
+
+@numba.njit(**_JIT)
+def cut_levels(e, e_dot, rows, cuts):
     """Steps 1–3 for n pairs: cuts (7, n) written; arguments as ``mamdani``."""
+    row_of, in_means, e_grid, e_terms, e_dot_grid, e_dot_terms = rows[:6]
     mu_e, mu_e_dot, c = np.empty(7), np.empty(7), np.empty(7)
     for i in range(e.size):
-        r = i if means.shape[0] > 1 else 0
-        rule_cuts(e[i], e_dot[i], means[r], widths[r], e_grid, e_dot_grid, mu_e, mu_e_dot, c)
+        r = row_of[i] if row_of.size > 0 else 0
+        rule_cuts(e[i], e_dot[i], in_means[r], e_grid, e_terms[r], e_dot_grid, e_dot_terms[r], mu_e, mu_e_dot, c)
         cuts[:, i] = c
+
+
+@numba.njit(**_JIT)
+def sample_inputs(means, widths, e_grid, e_dot_grid, e_terms, e_dot_terms):
+    """The input terms of m rows of means and widths (m, 14) [λ, β] sampled
+    on their grids: e_terms (m, K_e, 7), e_dot_terms (m, K_ė, 7) written
+    (``sample_terms``)."""
+    for r in range(means.shape[0]):
+        sample_terms(e_grid, means[r, :7], widths[r, :7], e_terms[r])
+        sample_terms(e_dot_grid, means[r, 7:], widths[r, 7:], e_dot_terms[r])
+
+
+@numba.njit(**_JIT)
+def sample_outputs(means, widths, y, out_mfs, peaks):
+    """The output terms of m rows of means and widths (m, 7) [γ] sampled on
+    y: out_mfs (m, 7, K) and peaks (m, 7) (``peak_nodes``) written."""
+    for r in range(means.shape[0]):
+        for j in range(7):
+            for k in range(y.size):
+                out_mfs[r, j, k] = gaussian(y[k], means[r, j], widths[r, j])
+        peak_nodes(y, means[r], peaks[r])
 
 
 class FuzzyController:
     """Seed Table 1 Mamdani controller: (e, ė) → heading correction Δψ (rad).
 
     ``evaluate`` and ``evaluate_batch`` are pure: the controller holds only
-    its parameters, its grids and its sampled output MFs.
+    its parameters, its grids and its terms sampled on them.
     """
 
     def __init__(self, params: FuzzyParams | None = None):
@@ -476,12 +518,12 @@ class FuzzyController:
         self.e_grid = np.linspace(*p.e_range, p.n_e)
         self.e_dot_grid = np.linspace(*p.e_dot_range, p.n_e_dot)
         self.out_grid = np.linspace(*p.out_range, p.n_out)
-        # The controller's own row for ``mamdani``.
-        self._means = np.array([p.lam + p.beta + p.out_means])
-        self._widths = np.concatenate([p.widths_e, p.widths_e_dot, p.widths_out])[None]
-        self.out_mfs = gaussmf(self.out_grid, np.array(p.out_means)[:, None], p.widths_out[:, None])
-        self._out_mfs = self.out_mfs[None]
-        self._rows = None  # the last evaluate_batch means and their derived arrays
+        # The controller's own rows, as ``mamdani`` takes them.
+        none = np.zeros(0, np.intp)
+        self._own = self._sampled(none, np.array([p.lam + p.beta]), np.concatenate([p.widths_e, p.widths_e_dot])[None],
+                                  none, np.array([p.out_means]), p.widths_out[None])
+        self.out_mfs = self._own[10][0]  # (7, K) the output terms sampled on out_grid
+        self._rows = None  # the last evaluate_batch means and their kernel rows
 
     def _inputs(self, e, e_dot):
         """Validated float arrays of one (broadcast) shape."""
@@ -498,7 +540,7 @@ class FuzzyController:
         """Cut levels (7, ...) of the output terms NB..PB for inputs e (m), ė (m/s)."""
         e, e_dot = self._inputs(e, e_dot)
         cuts = np.empty((7, e.size))
-        cut_levels(_flat(e), _flat(e_dot), self._means, self._widths, self.e_grid, self.e_dot_grid, cuts)
+        cut_levels(_flat(e), _flat(e_dot), self._own, cuts)
         return cuts.reshape((7,) + e.shape)
 
     def table_output(self, e, e_dot, *, check: bool = True):
@@ -513,8 +555,7 @@ class FuzzyController:
         elif e.shape != e_dot.shape:  # the compiled loop reads both by index
             raise DataError(f"e and e_dot have shapes {e.shape} and {e_dot.shape}; give one shape (check=False)")
         u = np.empty(e.shape)
-        mamdani(_flat(e), _flat(e_dot), self._means, self._widths, self.e_grid, self.e_dot_grid,
-                self.out_grid, self._out_mfs, u.reshape(-1))
+        mamdani(_flat(e), _flat(e_dot), self._own, u.reshape(-1))
         return u
 
     def evaluate(self, e, e_dot, *, check: bool = True):
@@ -569,45 +610,62 @@ class FuzzyController:
             e, e_dot = _finite("e", e), _finite("e_dot", e_dot)
             if e.shape != (n,) or e_dot.shape != (n,):
                 raise DataError(f"e and e_dot have shapes {e.shape}, {e_dot.shape}; give ({n},) to match means ({n}, {means.shape[1]})")
-        rows, widths, out_mfs = self._batch_rows(means)
-        if e.shape != (rows.shape[0],) or e_dot.shape != e.shape:  # the compiled loop reads all by index
-            raise DataError(f"e and e_dot have shapes {e.shape}, {e_dot.shape}; give ({rows.shape[0]},) to match means")
+        rows = self._batch_rows(means)
+        n = rows[0].size
+        if e.shape != (n,) or e_dot.shape != e.shape:  # the compiled loop reads all by index
+            raise DataError(f"e and e_dot have shapes {e.shape}, {e_dot.shape}; give ({n},) to match means")
         u = np.empty(e.shape)
-        mamdani(_flat(e), _flat(e_dot), rows, widths, self.e_grid, self.e_dot_grid, self.out_grid, out_mfs, u)
+        mamdani(_flat(e), _flat(e_dot), rows, u)
         return np.negative(u, out=u)
 
     def kernel_rows(self, means=None) -> tuple:
-        """What ``mamdani`` takes of this controller after the inputs:
-        (means, widths, e grid, ė grid, output grid, output MFs), for its own
-        means (None) or for mean rows (n, 14 or 21) that passed ``check_means``."""
-        rows, widths, out_mfs = (self._means, self._widths, self._out_mfs) if means is None else self._batch_rows(means)
-        return rows, widths, self.e_grid, self.e_dot_grid, self.out_grid, out_mfs
+        """What ``mamdani`` takes of this controller after the inputs (see
+        there), for its own means (None: one row for every pair) or for mean
+        rows (n, 14 or 21) that passed ``check_means`` (pair i: row i)."""
+        return self._own if means is None else self._batch_rows(means)
 
     def _batch_rows(self, means):
-        """The rows ``mamdani`` takes for mean rows (n, 14 or 21): means and
-        widths (n, 21), 14 columns completed with this controller's output
-        terms, and the output MFs (n or 1, 7, K); those of the last means
-        are kept, since a batch keeps its means for a whole run."""
+        """The kernel rows of mean rows (n, 14 or 21): 14 columns take this
+        controller's output terms; the widths follow the means as this
+        controller's do; the input and the output terms are sampled once per
+        distinct row of each (``row_of``, ``out_of`` map the n pairs to
+        them). Those of the last means are kept, since a batch keeps its
+        means for a whole run."""
         last = self._rows
         if last is not None and last[0].shape == means.shape and np.array_equal(last[0], means):
             return last[1]
         p = self.params
-        n = means.shape[0]
-        if means.shape[1] == 14:
-            rows = np.concatenate([means, np.broadcast_to(p.out_means, (n, 7))], axis=1)
-        else:
-            rows = np.array(means, dtype=float)
-        widths = np.concatenate([
-            auto_widths(rows[:, :7]) if p.sigma_e is None else np.broadcast_to(p.widths_e, (n, 7)),
-            auto_widths(rows[:, 7:14]) if p.sigma_e_dot is None else np.broadcast_to(p.widths_e_dot, (n, 7)),
-            auto_widths(rows[:, 14:]) if p.sigma_out is None else np.broadcast_to(p.widths_out, (n, 7)),
+        inputs, row_of = np.unique(means[:, :14], axis=0, return_inverse=True)
+        m = inputs.shape[0]
+        in_widths = np.concatenate([
+            auto_widths(inputs[:, :7]) if p.sigma_e is None else np.broadcast_to(p.widths_e, (m, 7)),
+            auto_widths(inputs[:, 7:]) if p.sigma_e_dot is None else np.broadcast_to(p.widths_e_dot, (m, 7)),
         ], axis=1)
         if means.shape[1] == 14:
-            out_mfs = self._out_mfs
+            outputs, out_of, out_widths = self._own[7], self._own[6], self._own[8]
         else:
-            out_mfs = gaussmf(self.out_grid, rows[:, 14:, None], widths[:, 14:, None])
-        self._rows = (means.copy(), (rows, widths, out_mfs))
+            outputs, out_of = np.unique(means[:, 14:], axis=0, return_inverse=True)
+            out_of = out_of.reshape(-1).astype(np.intp)
+            out_widths = auto_widths(outputs) if p.sigma_out is None else np.broadcast_to(p.widths_out, outputs.shape)
+        self._rows = (means.copy(), self._sampled(row_of.reshape(-1).astype(np.intp), inputs, in_widths,
+                                                  out_of, outputs, out_widths))
         return self._rows[1]
+
+    def _sampled(self, row_of, in_means, in_widths, out_of, out_means, out_widths) -> tuple:
+        """The kernel rows of ``mamdani``: input rows of means and widths
+        (m, 14), output rows (m', 7), their terms sampled on this
+        controller's grids (``sample_inputs``, ``sample_outputs``)."""
+        in_means, in_widths = np.ascontiguousarray(in_means), np.ascontiguousarray(in_widths)
+        out_means, out_widths = np.ascontiguousarray(out_means), np.ascontiguousarray(out_widths)
+        m, m_out = in_means.shape[0], out_means.shape[0]
+        e_terms = np.empty((m, self.e_grid.size, 7))
+        e_dot_terms = np.empty((m, self.e_dot_grid.size, 7))
+        sample_inputs(in_means, in_widths, self.e_grid, self.e_dot_grid, e_terms, e_dot_terms)
+        out_mfs = np.empty((m_out, 7, self.out_grid.size))
+        peaks = np.empty((m_out, 7), np.intp)
+        sample_outputs(out_means, out_widths, self.out_grid, out_mfs, peaks)
+        return (row_of, in_means, self.e_grid, e_terms, self.e_dot_grid, e_dot_terms, out_of, out_means, out_widths,
+                self.out_grid, out_mfs, peaks)
 
 
 def _flat(a: np.ndarray) -> np.ndarray:

@@ -161,8 +161,8 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, stack):
     The constants come in tuples:
     mission = (speed m/s, depth m, water: the speed reference is "water",
     arrival radius m); guide = (path geometry, lookahead, κ, crab, done
-    distance, search ahead, behind, jump); fuzzy = (means, widths, e grid, ė
-    grid, output grid, output MFs); pilot = (gains table, B − W, anti-windup);
+    distance, search ahead, behind, jump); fuzzy = the fuzzy controller's
+    kernel rows (``mamdani``); pilot = (gains table, B − W, anti-windup);
     plan = the allocation plan's (B_k, A, A⁺, E, Q^½, rows, free-set
     pseudo-inverses A, E, known, plan row per vehicle); warm = (f, working
     set, warm) of the allocator's stage A.
@@ -183,7 +183,6 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, stack):
      warm, P) = stack
     speed, depth, water, arrival_radius = mission
     geo, lookahead, kappa, crab, done_distance, ahead, behind, jump = guide
-    f_means, f_widths, e_grid, e_dot_grid, y, out_mfs = fuzzy
     gains, net_buoyancy, anti_windup = pilot
     B_k, A, A_pinv, E, sqrt_q, rows, free_A, free_E, free_known, plan_row = plan
     warm_f, warm_side, warm_flag = warm
@@ -197,7 +196,7 @@ def stack_step(eta, nu, nu_c, supply_V, inflow, dt, stack):
                                   done_distance, ahead, behind, jump)
     e, e_dot, psi_path = g[0].copy(), g[1].copy(), g[2]
     u = np.empty(n)
-    mamdani(e, e_dot, f_means, f_widths, e_grid, e_dot_grid, y, out_mfs, u)
+    mamdani(e, e_dot, fuzzy, u)
     d_chi = -u
     chi = psi_path + d_chi
     setpoint = np.zeros((n, 6))
