@@ -135,6 +135,8 @@ def main() -> None:
     print(f"[stages, best of {args.rounds}; the goal's budget: {budget * 1e9:.0f} ns per evaluation]")
     for name, t in best.items():
         print(f"  {name:70s} {t * 1e9:7.0f} ns = {t / budget:5.2f} × the budget")
+    floor = best[next(iter(stages))] + best[list(stages)[1]]
+    print(f"  {'the cut levels and the aggregation together':70s} {floor * 1e9:7.0f} ns = {floor / budget:5.2f} × the budget")
 
 
 def timed(f) -> float:
