@@ -229,6 +229,21 @@ def test_mujoco_divergence_stops_at_the_step_it_happens():
     assert "qpos" in exc.value.state
 
 
+def test_mujoco_warning_ends_the_divergence_error_and_is_not_printed_or_logged(tmp_path, monkeypatch, capfd):
+    # By default MuJoCo prints its warning and appends it to MUJOCO_LOG.TXT in
+    # the working directory; the twin's error carries it instead.
+    monkeypatch.chdir(tmp_path)
+    model, v = load_vehicle()
+    mj = MujocoEngine(model, v)
+    mj.step(10)
+    mj.data.qvel[2] = 1e5  # a heave of 100 km/s
+    with pytest.raises(DivergenceError, match=r"; MuJoCo: Nan, Inf or huge value in QACC at DOF 2\."):
+        mj.step(100)
+    out, err = capfd.readouterr()
+    assert "WARNING" not in out + err
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
 def test_a_replaced_current_field_takes_effect_on_the_mujoco_twin():
     # The engine compiles a steady field once per field object: assigning a
     # new field must not keep flying the old one.

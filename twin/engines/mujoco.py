@@ -21,10 +21,17 @@ free. The integrator must be Euler or implicit (``mj_step2`` splits those).
 ``substeps`` calls the MuJoCo C library of the ``mujoco`` wheel directly
 (``mj_step1``, ``mj_fwdActuation``, ``mj_step2`` on the ``mjModel*`` and
 ``mjData*`` addresses) and works on numpy views of the ``MjData`` fields.
+
+MuJoCo's warnings (e.g. "Nan, Inf or huge value in QACC") are collected
+by a handler the first engine installs in MuJoCo's warning slot (unless one
+is installed already) and end the ``DivergenceError`` they come with: by
+default MuJoCo prints them and appends them to MUJOCO_LOG.TXT in the
+working directory.
 """
 
 from __future__ import annotations
 
+import collections
 import glob
 import os
 
@@ -66,6 +73,19 @@ _INSTABILITY_WARNINGS = np.array([
 
 
 SUBSTEP_SCRATCH = 51
+
+_WARNINGS: collections.deque[str] = collections.deque(maxlen=4)  # MuJoCo's latest warning texts
+
+
+def _collect_warning(text: str) -> None:
+    _WARNINGS.append(text)
+
+
+def _collect_mujoco_warnings() -> None:
+    """MuJoCo's warnings into ``_WARNINGS`` instead of stdout and MUJOCO_LOG.TXT
+    (a handler installed by the user is left in place)."""
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(_collect_warning)
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -233,6 +253,7 @@ class MujocoEngine:
                  dt: float | None = None, n: int = 1):
         if model.opt.integrator not in (mujoco.mjtIntegrator.mjINT_EULER, mujoco.mjtIntegrator.mjINT_IMPLICITFAST, mujoco.mjtIntegrator.mjINT_IMPLICIT):
             raise ModelError("the MuJoCo twin needs integrator Euler, implicit or implicitfast (RK4 cannot be split by mj_step1/mj_step2)")
+        _collect_mujoco_warnings()
         self.model = model
         self.vehicle = vehicle if vehicle is not None else Vehicle.from_model(model)
         self.current = current if current is not None else UniformCurrent()
@@ -266,6 +287,7 @@ class MujocoEngine:
     def reset(self, eta=None, nu=None, t: float = 0.0) -> None:
         """η, ν (n, 6) or (6,) for every vehicle (zeros if None), at time t (s)."""
         mujoco.mj_resetData(self.model, self.data)
+        _WARNINGS.clear()
         eta = np.broadcast_to(np.zeros(6) if eta is None else np.asarray(eta, dtype=float), (self.n, 6))
         nu = np.broadcast_to(np.zeros(6) if nu is None else np.asarray(nu, dtype=float), (self.n, 6))
         for i in range(self.n):
@@ -325,11 +347,14 @@ class MujocoEngine:
                 self._fp, self.data.ctrl, self._qadr, self._ctrl)
 
     def raise_divergence(self) -> None:
-        """The DivergenceError of an unhealthy step (the time and the state)."""
+        """The DivergenceError of an unhealthy step (the time, the state and
+        MuJoCo's warning, if it gave one)."""
         d = self.data
+        said = f"; MuJoCo: {_WARNINGS[-1]}" if _WARNINGS else ""
+        _WARNINGS.clear()
         raise DivergenceError(
             f"MuJoCo twin diverged at t = {d.time:.3f} s (qpos {np.round(d.qpos, 3).tolist()}, "
-            f"qvel {np.round(d.qvel, 3).tolist()}); reduce the physics step or check the inputs",
+            f"qvel {np.round(d.qvel, 3).tolist()}){said}; reduce the physics step or check the inputs",
             time_s=float(d.time),
             state={"qpos": d.qpos.copy(), "qvel": d.qvel.copy()},
         )
