@@ -8,6 +8,7 @@ surfacing — and it hands the recorder every step before each event."""
 import numpy as np
 import pytest
 
+from twin.current import BatchUniformCurrent
 from twin.loop import BLOCK, END_NONE
 from twin.run import SERIES, ClosedLoop, run_scenario
 from twin.scenario import parse_scenario
@@ -175,3 +176,70 @@ def test_the_oracle_looked_at_only_when_due_gives_the_run_of_looking_every_step(
         np.testing.assert_array_equal(due.series[name], each.series[name], err_msg=name)
     assert [(e.time_s, e.kind, e.detail) for e in due.events] == [(e.time_s, e.kind, e.detail) for e in each.events]
     assert any(e.kind == "diagnosis" for e in due.events)
+
+
+def batch_step_by_step(sc, n, end_station_m=None, abandon_error_m=None, **kw):
+    """The reference of ``run_batch_errors``: its ends found step by step,
+    over control() and advance()."""
+    from twin.metrics import track_length, tracking_statistics
+    from twin.run import ARRIVAL_RADIUS_M, SURFACED_DEPTH_M
+
+    loop = ClosedLoop(sc, n=n, **kw)
+    active, kept, errors, positions = np.ones(n, bool), [], [], []
+    done_at, completed, abandoned = np.full(n, np.nan), np.zeros(n, bool), np.zeros(n, bool)
+    while True:
+        t = loop.time
+        row, info, _ = loop.control()
+        abs_e = np.abs(info.e)
+        kept.append(active.copy())
+        errors.append(info.e.copy())
+        positions.append(row["eta"][:, :2].copy())
+        ended = info.done & (sc.simulation.stop == "end_of_path") & ~loop.surfacing
+        arrived = info.arrived
+        if end_station_m is not None:
+            ended |= (loop.stack.guidance.station >= end_station_m) & ~loop.surfacing
+            arrived = ended & (abs_e <= ARRIVAL_RADIUS_M)
+        if abandon_error_m is not None:
+            lost = active & ~ended & (abs_e > abandon_error_m)
+            abandoned |= lost
+            ended = ended | lost
+        finished = active & (ended | (loop.surfacing & (row["eta"][:, 2] <= SURFACED_DEPTH_M)))
+        completed |= finished & arrived & ~loop.surfacing
+        done_at[finished] = t
+        active &= ~finished
+        if not active.any() or t + loop.dt > sc.simulation.time_limit_s + 1e-9:
+            break
+        loop.advance()
+    done_at[active] = loop.time
+    if sc.simulation.stop == "time_limit":
+        completed |= active & ~loop.surfacing
+    mask = np.array(kept)
+    return tracking_statistics(np.array(errors), mask) | {
+        "path_length_m": track_length(np.array(positions), mask), "completed": completed & ~abandoned,
+        "abandoned": abandoned, "surfaced": loop.surfacing.copy(), "sim_time_s": done_at}
+
+
+@pytest.mark.parametrize("block", [8, 128])
+def test_batch_runs_in_blocks_end_each_vehicle_where_a_step_by_step_loop_does(monkeypatch, block):
+    # Four vehicles that end differently — two surface (both vertical
+    # thrusters lost), one is abandoned off the path, one reaches the end
+    # station — in blocks of 8 steps (ends inside and across blocks) and of
+    # 128, against the loop over single steps: the same figures, bit for bit.
+    import twin.run
+    from twin.run import run_batch_errors
+
+    monkeypatch.setattr(twin.run, "BATCH_BLOCK", block)
+    lost = CASES["surfacing"].faults
+    sc = scenario([], diagnosis="oracle", time_limit_s=120.0,
+                  simulation={"engine": "analytic", "physics_dt_s": 0.005, "control_dt_s": 0.1,
+                              "time_limit_s": 120.0, "stop": "end_of_path"})
+    healthy = sc.faults
+    currents = BatchUniformCurrent(np.array([[0.0, 0.04, 0.0], [0.0, 0.04, 0.0], [0.02, 0.0, 0.0], [0.0, 0.5, 0.0]]))
+    kw = dict(schedules=[lost, healthy, lost, healthy], current=currents, end_station_m=10.0, abandon_error_m=3.0)
+    ours = run_batch_errors(sc, n=4, **kw)
+    reference = batch_step_by_step(sc, 4, **kw)
+    assert ours.keys() == reference.keys()
+    for key in ours:
+        np.testing.assert_array_equal(ours[key], reference[key], err_msg=key)
+    assert ours["surfaced"].tolist() == [True, False, True, False]
+    assert ours["completed"].tolist() == [False, True, False, False] and ours["abandoned"].tolist() == [False] * 3 + [True]

@@ -1,8 +1,9 @@
 """The closed loop's control steps in compiled code (``loop_steps``): the one
 implementation of a control step, for n vehicles, that ``twin.run.ClosedLoop``
 runs — one step at a time (the engine stepped by Python between steps), or
-many in one call with the engine's physics between them (an engine with a
-compiled ``physics_advance``: the MuJoCo twin), returning to Python only
+many in one call with the engine's physics between them (the engine's
+``kernel_physics``: the MuJoCo twin's ``physics_advance``, the analytic
+engine's ``analytic_advance``), returning to Python only
 where Python has work: a diagnosis confirmed, the supply voltage leaving its
 thrust-limit bin, a time the caller named (a fault onset, the oracle's next
 look, a progress report), the noise draws used up, the block full, the end
@@ -31,8 +32,9 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from twin.control.stack import current_and_inflow, stack_step
+from twin.control.stack import KERNEL_STATION, current_and_inflow, stack_step
 from twin.diagnosis.monitor import EXPECT_RESCALED, KERNEL_TYPICALITY, monitor_update
+from twin.engines.analytic import AnalyticPhysics, analytic_advance, analytic_state
 from twin.engines.mujoco import physics_advance, physics_state
 from twin.thruster import _add_noise, bank_advance
 
@@ -52,20 +54,25 @@ END_NONE, END_SURFACED, END_COMPLETED, END_OFF_PATH, END_TIME_LIMIT = range(5)
 # The out block's arrays, in order (each (rows, n, ...) but time_s (rows,)).
 BLOCK = ("time_s", "eta", "nu", "current_mps", "tau", "command", "thrust_N", "voltage_V", "current_A", "speed_rps",
          "cross_track_error_m", "heading_ref_rad", "fuzzy_output", "diagnosis_class", "typicality",
-         "effectiveness", "e_dot", "done", "arrived")
+         "effectiveness", "e_dot", "done", "arrived", "surfacing", "station_m")
 
 
 def new_block(rows: int, n: int) -> tuple:
     """An out block of ``rows`` control steps of n vehicles (``BLOCK``'s arrays)."""
     shapes = {"time_s": (rows,), "current_mps": (rows, n, 3)}
-    scalar = ("cross_track_error_m", "heading_ref_rad", "fuzzy_output", "e_dot", "done", "arrived")
-    dtypes = {"diagnosis_class": np.int64, "done": np.bool_, "arrived": np.bool_}
+    scalar = ("cross_track_error_m", "heading_ref_rad", "fuzzy_output", "e_dot", "done", "arrived", "surfacing",
+              "station_m")
+    dtypes = {"diagnosis_class": np.int64, "done": np.bool_, "arrived": np.bool_, "surfacing": np.bool_}
     return tuple(np.zeros(shapes.get(name, (rows, n) if name in scalar else (rows, n, 6)),
                           dtype=dtypes.get(name, np.float64)) for name in BLOCK)
 
 
 def _empty(t) -> bool:
     return isinstance(t, types.BaseTuple) and len(t) == 0
+
+
+def _analytic(t) -> bool:
+    return isinstance(t, types.BaseNamedTuple) and t.instance_class is AnalyticPhysics
 
 
 def _read_state(phys, eta, nu, R):
@@ -76,6 +83,8 @@ def _read_state(phys, eta, nu, R):
 def _read_state_impl(phys, eta, nu, R):
     if _empty(phys):
         return lambda phys, eta, nu, R: None
+    if _analytic(phys):
+        return lambda phys, eta, nu, R: analytic_state(phys, eta, nu, R)
     return lambda phys, eta, nu, R: physics_state(phys, eta, nu, R)
 
 
@@ -87,6 +96,9 @@ def _advance(phys, thrust, k, t, kind, cparams, table):
 def _advance_impl(phys, thrust, k, t, kind, cparams, table):
     if _empty(phys):
         return lambda phys, thrust, k, t, kind, cparams, table: (t, True)
+    if _analytic(phys):
+        return lambda phys, thrust, k, t, kind, cparams, table: analytic_advance(phys, thrust, k, t, kind, cparams,
+                                                                                 table)
     return lambda phys, thrust, k, t, kind, cparams, table: physics_advance(phys, thrust, k, t, kind, cparams, table)
 
 
@@ -121,7 +133,8 @@ def loop_steps(s, rows, phase, t, dt, k_phys, t_python, t_return, ends, state, c
     written into rows s, s+1, … < ``rows`` of the out block (``BLOCK``), each
     dt (s) long; see the module docstring.
 
-    ends = (time limit s, stop at the path's end, surfaced depth m);
+    ends = (time limit s, stop at the path's end, surfaced depth m: vehicle 0's
+    run ends there when surfacing, −inf never);
     state = (η, ν (n, 6), R (n, 3, 3)), the engine's at t (refreshed from
     compiled physics); current = the field's compiled form; A the inflow
     matrix (6, m); bank = ``ThrusterBank.kernel_state`` (rows 0..n−1 the
@@ -132,8 +145,9 @@ def loop_steps(s, rows, phase, t, dt, k_phys, t_python, t_return, ends, state, c
     that is not compiled, end (1,), status (1,), limit keys (n,),
     confirmed (6 n,), confirmed count (1,), work (3, n, 6) = ν_c, inflow and
     a command, rows done (1,): the rows complete, kept as they complete);
-    phys = the engine's ``kernel_physics`` (k_phys steps per control step)
-    or (): the caller steps the engine.
+    phys = the engine's ``kernel_physics`` (k_phys steps per control step:
+    the MuJoCo twin's tuple or the analytic engine's ``AnalyticPhysics``) or
+    (): the caller steps the engine.
 
     At BOUNDARY Python is due: a diagnosis was confirmed (loop[8][:loop[9][0]]),
     a vehicle's supply voltage left its 0.05 V bin (``ControlStack.limit_rows``;
@@ -147,7 +161,7 @@ def loop_steps(s, rows, phase, t, dt, k_phys, t_python, t_return, ends, state, c
      rows_done) = loop
     limit_s, stop_on_done, surfaced_depth = ends
     (times, o_eta, o_nu, o_current, o_tau, o_command, o_thrust, o_voltage, o_current_A, o_speed, o_e, o_heading,
-     o_fuzzy, o_class, o_typicality, o_k, o_e_dot, o_done, o_arrived) = out
+     o_fuzzy, o_class, o_typicality, o_k, o_e_dot, o_done, o_arrived, o_surfacing, o_station) = out
     n, m = eta.shape[0], A.shape[1]
     nu_c, inflow, command = work[0], work[1], work[2]
     flat = np.empty((8, n * m))  # the monitor's per-thruster inputs, vehicle by vehicle
@@ -226,6 +240,8 @@ def loop_steps(s, rows, phase, t, dt, k_phys, t_python, t_return, ends, state, c
         o_k[s] = k
         o_done[s] = done
         o_arrived[s] = arrived
+        o_surfacing[s] = surfacing
+        o_station[s] = stack[KERNEL_STATION]
         o_typicality[s] = _typicality_of(mon, typicality).reshape(n, m)
         o_class[s] = classes
         s += 1

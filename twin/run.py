@@ -17,10 +17,11 @@ vehicle floats up (seed §4); the run ends when it reaches the surface.
 (``twin.loop.loop_steps``); ``run_scenario`` builds one from a ``Scenario``
 and returns a ``RunResult`` (named series, seed Eq. 18 metrics from
 ``twin.metrics``, events); ``run_batch_errors`` runs n vehicles and
-returns their figures. On the MuJoCo twin ``run_scenario`` runs blocks of
-control steps, physics between them, in one compiled call each, back in
-Python only for what Python does (diagnoses confirmed, onsets, new thrust
-limits, progress, the end). A recorder, if given, receives the control
+returns their figures. Both run blocks of control steps, the engine's
+physics between them (MuJoCo's or the analytic model's), in one compiled
+call each, back in Python only for what Python does (diagnoses confirmed,
+onsets, new thrust limits, progress, the end); ``run_batch_errors`` finds
+each vehicle's end in each block's steps. A recorder, if given, receives the control
 steps in blocks of ``RECORD_BLOCK`` as they happen, and every step before an
 event or a failure first, so an interrupted run leaves everything simulated
 so far.
@@ -56,6 +57,8 @@ SURFACED_DEPTH_M = 0.3
 RECORD_BLOCK = 64  # control steps handed to a recorder at once (run_scenario)
 UNRECORDED_BLOCK = 1024  # control steps per compiled block without a recorder
 NOISE_BLOCK = 1024  # control steps of telemetry noise drawn at once
+BATCH_BLOCK = 128  # control steps per compiled block of run_batch_errors at most (its end may run ahead by one)
+BATCH_BLOCK_CELLS = 65536  # vehicles × control steps per block of run_batch_errors at most (memory)
 
 
 def make_engine(kind: str, model, vehicle, current, n: int, physics_dt: float, mjcf=None) -> Engine:
@@ -126,7 +129,7 @@ class ClosedLoop:
         # What loop_steps keeps between calls (twin.loop.loop_steps' arguments).
         self._compiled_monitor = isinstance(self.monitor, PfcmMonitor)
         self._mon = self.monitor.monitor.kernel_args() if self._compiled_monitor else ()
-        self._phys = self.engine.kernel_physics() if isinstance(self.engine, MujocoEngine) else ()
+        self._phys = self.engine.kernel_physics()
         self._state = (np.zeros((n, 6)), np.zeros((n, 6)), np.zeros((n, 3, 3)))
         self._noise = (np.zeros((0, 3, n, 6)), np.zeros(1, dtype=np.int64))
         self._loop = (self.k, self.surfacing, self.last_command, self.monitor.classes, self.monitor.typicality,
@@ -175,31 +178,33 @@ class ClosedLoop:
         self.engine.set_thrust(self.bank.last.thrust_N)
         self.engine.step(self.k_steps)
 
-    def run_block(self, rows: int, limit_s: float, stop_on_done: bool, t_return: float) -> int:
+    def run_block(self, rows: int, limit_s: float, stop_on_done: bool, t_return: float,
+                  surface_end: bool = True) -> int:
         """Control steps, each followed by the engine's control period (in the
-        compiled loop where the engine has compiled physics), into a fresh
-        ``block`` of ``rows`` steps; ``block_rows`` and ``block_events`` follow
-        as steps complete. Returns why it stopped (``twin.loop``): BLOCK_FULL,
-        TIME_REACHED (the time t_return, s), ENDED (``end``: the time limit
-        limit_s, the surface, or with ``stop_on_done`` the path's end), FAILED
-        or DIVERGED (``raise_failure`` raises their error)."""
+        compiled loop), into a fresh ``block`` of ``rows`` steps;
+        ``block_rows`` and ``block_events`` follow as steps complete. Returns
+        why it stopped (``twin.loop``): BLOCK_FULL, TIME_REACHED (the time
+        t_return, s), ENDED (``end``: the time limit limit_s, vehicle 0 at the
+        surface (unless not ``surface_end``), or with ``stop_on_done`` the
+        path's end), FAILED or DIVERGED (``raise_failure`` raises their error)."""
         if self.block is None or self.block[0].shape[0] != rows:
             self.block = new_block(rows, self.n)
         self.clear_block()
-        _, why, _ = self._run(self.block, limit_s, stop_on_done, t_return, physics=True)
+        _, why, _ = self._run(self.block, limit_s, stop_on_done, t_return, physics=True,
+                              surfaced_depth=SURFACED_DEPTH_M if surface_end else -np.inf)
         return why
 
     def clear_block(self) -> None:
         """The block's rows and events taken: none complete, none pending."""
         self._loop[11][0], self.block_events = 0, []
 
-    def _run(self, out, limit_s, stop_on_done, t_return, physics: bool):
+    def _run(self, out, limit_s, stop_on_done, t_return, physics: bool, surfaced_depth: float = SURFACED_DEPTH_M):
         """``loop_steps`` from row 0 of ``out`` until it returns what the caller
         handles; Python's work in between (noise, boundaries, Python-stepped
         physics) done here. Returns (rows complete, why, events with rows)."""
         s, rows, n = 0, out[0].shape[0], self.n
         phys = self._phys if physics else ()
-        ends = (float(limit_s), bool(stop_on_done), SURFACED_DEPTH_M)
+        ends = (float(limit_s), bool(stop_on_done), float(surfaced_depth))
         events = self.block_events if out is self.block else []
         while True:
             t = self.engine.time
@@ -425,43 +430,56 @@ def run_batch_errors(scenario, *, n: int, current=None, fuzzy_means=None, time_l
                       schedules=schedules)
     sim = scenario.simulation
     limit = min(sim.time_limit_s, time_limit_s) if time_limit_s is not None else sim.time_limit_s
+    rows = max(8, min(BATCH_BLOCK, BATCH_BLOCK_CELLS // n))
     active = np.ones(n, dtype=bool)
-    kept, errors, positions = [], [], []  # per control step: who is still running, e, xy
+    kept, errors, positions = [], [], []  # blocks of control steps: who is still running, e, xy
     start = loop.time
     done_at = np.full(n, np.nan)
     completed = np.zeros(n, dtype=bool)
     abandoned = np.zeros(n, dtype=bool)
-    while True:
-        t = loop.time
-        row, info, _ = loop.control()
-        e = info.e
+    surfacing = loop.surfacing.copy()  # the flags at the last step taken
+    t = start
+    while active.any():
+        why = loop.run_block(rows, limit, False, np.inf, surface_end=False)
+        k = loop.block_rows
+        block = dict(zip(BLOCK, loop.block))
+        times, e, eta = block["time_s"][:k], block["cross_track_error_m"][:k], block["eta"][:k]
+        surfacing_at, arrived = block["surfacing"][:k], block["arrived"][:k].copy()
         abs_e = np.abs(e)
-        kept.append(active.copy())
-        errors.append(e.copy())
-        positions.append(row["eta"][:, :2].copy())
-        ended = info.done & (sim.stop == "end_of_path") & ~loop.surfacing
+        # Each step's ends, as a loop over the steps would find them; a vehicle's run ends at its first.
+        ended = block["done"][:k] & (sim.stop == "end_of_path") & ~surfacing_at
         if end_station_m is not None:
-            ended |= (loop.stack.guidance.station >= end_station_m) & ~loop.surfacing
-            info.arrived[:] = ended & (abs_e <= ARRIVAL_RADIUS_M)
-        if abandon_error_m is not None:
-            lost = active & ~ended & (abs_e > abandon_error_m)
-            abandoned |= lost
-            ended = ended | lost
-        finished = active & (ended | (loop.surfacing & (row["eta"][:, 2] <= SURFACED_DEPTH_M)))
-        completed |= finished & info.arrived & ~loop.surfacing
-        done_at[finished] = t
+            ended |= (block["station_m"][:k] >= end_station_m) & ~surfacing_at
+            arrived = ended & (abs_e <= ARRIVAL_RADIUS_M)
+        lost = ~ended & (abs_e > abandon_error_m) if abandon_error_m is not None else np.zeros_like(ended)
+        ends = ended | lost | (surfacing_at & (eta[:, :, 2] <= SURFACED_DEPTH_M))
+        first = np.where(ends.any(axis=0), np.argmax(ends, axis=0), k)
+        last = k  # the steps a loop over them would have run: to the last vehicle's end
+        if not (active & (first == k)).any():
+            last = int(first[active].max()) + 1
+        kept.append(active & (np.arange(last)[:, None] <= first))
+        errors.append(e[:last].copy())
+        positions.append(eta[:last, :, :2].copy())
+        finished = active & (first < k)
+        at = first[finished]
+        done_at[finished] = times[at]
+        completed[finished] = arrived[at, finished] & ~surfacing_at[at, finished]
+        abandoned[finished] = lost[at, finished]
         active &= ~finished
-        if not active.any() or t + loop.dt > limit + 1e-9:
+        if last:
+            t, surfacing = float(times[last - 1]), surfacing_at[last - 1].copy()
+        if why in (FAILED, DIVERGED) and active.any():
+            loop.raise_failure(why)
+        if why == ENDED:
             break
-        loop.advance()
-    done_at[active] = loop.time
+    done_at[active] = t
     if sim.stop == "time_limit":
-        completed |= active & ~loop.surfacing
-    mask = np.array(kept)
-    stats = tracking_statistics(np.array(errors), mask)
-    return stats | {"path_length_m": track_length(np.array(positions), mask),
+        completed |= active & ~surfacing
+    mask = np.concatenate(kept)
+    stats = tracking_statistics(np.concatenate(errors), mask)
+    return stats | {"path_length_m": track_length(np.concatenate(positions), mask),
                     "completed": completed & ~abandoned, "abandoned": abandoned,
-                    "surfaced": loop.surfacing.copy(), "sim_time_s": done_at - start}
+                    "surfaced": surfacing, "sim_time_s": done_at - start}
 
 
 def _build_result(scenario, loop: ClosedLoop, times, series, logged, t0, completed, surfaced) -> RunResult:

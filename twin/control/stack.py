@@ -53,6 +53,9 @@ class StepInfo:
     arrived: np.ndarray  # ... and within ARRIVAL_RADIUS_M of the path there
 
 
+KERNEL_STATION = 2  # index in ``ControlStack.kernel_args`` of the guidance stations (n,) m, updated in place
+
+
 class ControlStack:
     """Guidance → fuzzy → autopilots → allocation → commands for n vehicles.
 

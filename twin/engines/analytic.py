@@ -27,6 +27,7 @@ current of ``twin.current.current_at`` at each stage's time and position.
 
 from __future__ import annotations
 
+import collections
 
 import numba
 import numpy as np
@@ -281,6 +282,32 @@ def _rhs_rows(t, x, tau, hp, kind, cparams, table, x_dot):
     fossen_rhs(t, x.T, tau.T, 0, hp, kind, cparams, table, x_dot.T, R, work)
 
 
+# The analytic engine as the compiled loop steps it (``AnalyticEngine.kernel_physics``):
+# states x (n, 13), wrenches τ (n, 6), B (6, m), time (1,) s, dt s, hydro parameters, RK4 scratch.
+AnalyticPhysics = collections.namedtuple("AnalyticPhysics", "x tau B_alloc t dt hp scratch")
+
+
+@numba.njit(cache=True)
+def analytic_advance(phys, thrust, k, t, kind, cparams, table):
+    """Hold the thruster forces thrust (n, m) (N; τ = B f, ``thruster_wrench``)
+    over k RK4 steps (``rk4``) of an ``AnalyticPhysics`` from time t (s) in
+    the current's compiled form. Returns (the end time, every state finite)."""
+    thruster_wrench(phys.B_alloc, thrust, phys.tau)
+    t = rk4(phys.x, phys.tau, t, phys.dt, k, phys.hp, kind, cparams, table, phys.scratch)
+    phys.t[0] = t
+    finite = True
+    for v in range(phys.x.shape[0]):
+        for j in range(STATE):
+            finite = finite and np.isfinite(phys.x[v, j])
+    return t, finite
+
+
+@numba.njit(cache=True)
+def analytic_state(phys, eta, nu, R):
+    """η, ν (n, 6) and R (n, 3, 3) of an ``AnalyticPhysics`` written (``fossen_state``)."""
+    fossen_state(phys.x, eta, nu, R)
+
+
 class AnalyticEngine:
     """N vehicles on the Fossen model, fixed-step RK4 at ``dt`` (s): a
     ``twin.engines.base.Engine``.
@@ -299,6 +326,7 @@ class AnalyticEngine:
         self._B_alloc = np.asarray(vehicle.allocation_matrix, dtype=float)
         self._x = np.zeros((self.n, STATE))  # [p ; q ; ν] per vehicle
         self._tau = np.zeros((self.n, 6))
+        self._t = np.zeros(1)  # the time (s), in an array the compiled loop advances
         self._scratch = np.zeros(RK4_SCRATCH)
         self.reset()
 
@@ -306,13 +334,12 @@ class AnalyticEngine:
         eta = np.zeros(6) if eta is None else np.asarray(eta, dtype=float)
         nu = np.zeros(6) if nu is None else np.asarray(nu, dtype=float)
         self._x[:] = state_from_fossen(np.broadcast_to(eta, (self.n, 6)), np.broadcast_to(nu, (self.n, 6)))
-        self._thrust = np.zeros((self.n, self._B_alloc.shape[1]))
         self._tau[:] = 0.0
-        self.t = float(t)
+        self._t[0] = t
 
     @property
     def time(self) -> float:
-        return self.t
+        return float(self._t[0])
 
     @property
     def eta(self) -> np.ndarray:
@@ -330,23 +357,32 @@ class AnalyticEngine:
         return eta, nu, R
 
     def set_thrust(self, thrust_N) -> None:
-        self._thrust = np.array(np.broadcast_to(thrust_N, self._thrust.shape), dtype=float)
-        thruster_wrench(self._B_alloc, self._thrust, self._tau)
+        thrust = np.array(np.broadcast_to(thrust_N, (self.n, self._B_alloc.shape[1])), dtype=float)
+        thruster_wrench(self._B_alloc, thrust, self._tau)
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` RK4 steps; DivergenceError on NaN/Inf."""
-        t_end = self.t + (n + 1) * self.dt
-        self.t = rk4(self._x, self._tau, self.t, self.dt, int(n), self._hp, *self.current.compiled(t_end),
-                     self._scratch)
+        t = self.time
+        self._t[0] = rk4(self._x, self._tau, t, self.dt, int(n), self._hp, *self.current.compiled(t + (n + 1) * self.dt),
+                         self._scratch)
         if not np.isfinite(self._x).all():
-            eta, nu, _ = self.state()
-            bad = int(np.flatnonzero(~np.isfinite(self._x).all(1))[0])
-            raise DivergenceError(
-                f"analytic engine diverged at t = {self.t:.3f} s (vehicle {bad}: eta {np.round(eta[bad], 3).tolist()}, "
-                f"nu {np.round(nu[bad], 3).tolist()}); reduce the step or check the inputs",
-                time_s=self.t,
-                state={"eta": eta.copy(), "nu": nu.copy()},
-            )
+            self.raise_divergence()
+
+    def kernel_physics(self) -> AnalyticPhysics:
+        """The states and constants as ``analytic_advance`` and ``analytic_state``
+        take them (compiled callers that step the engine themselves)."""
+        return AnalyticPhysics(self._x, self._tau, self._B_alloc, self._t, self.dt, self._hp, self._scratch)
+
+    def raise_divergence(self) -> None:
+        """The DivergenceError of a step that left a non-finite state (the time and the state)."""
+        eta, nu, _ = self.state()
+        bad = int(np.flatnonzero(~np.isfinite(self._x).all(1))[0])
+        raise DivergenceError(
+            f"analytic engine diverged at t = {self.time:.3f} s (vehicle {bad}: eta {np.round(eta[bad], 3).tolist()}, "
+            f"nu {np.round(nu[bad], 3).tolist()}); reduce the step or check the inputs",
+            time_s=self.time,
+            state={"eta": eta.copy(), "nu": nu.copy()},
+        )
 
 
 def reference_solution(vehicle: Vehicle, current: CurrentField, thrust_fn, t_eval: np.ndarray,

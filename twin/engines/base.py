@@ -8,7 +8,11 @@ the leading n whatever the engine, so the loop needs no adapter:
   ν (n, 6) FRD velocities (m/s, rad/s); a (6,) row is given to every vehicle;
 * ``state() -> (eta, nu, R)``: η, ν (n, 6) and R = J1(η) (n, 3, 3), NED←FRD;
 * ``set_thrust(f)``: thruster forces (n, 6) in N, held over the next steps;
-* ``step(k)``: advance k physics steps of ``dt`` (s); ``time`` is in s.
+* ``step(k)``: advance k physics steps of ``dt`` (s); ``time`` is in s;
+* ``kernel_physics()``: the state and constants as the compiled loop
+  (``twin.loop.loop_steps``) steps them itself, k steps at a time;
+* ``raise_divergence()``: the DivergenceError of a step that left the state
+  unhealthy (its time and state).
 """
 
 from __future__ import annotations
@@ -34,3 +38,7 @@ class Engine(Protocol):
     def set_thrust(self, thrust_N) -> None: ...
 
     def step(self, n: int = 1) -> None: ...
+
+    def kernel_physics(self) -> tuple: ...
+
+    def raise_divergence(self) -> None: ...
