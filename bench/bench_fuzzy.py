@@ -119,7 +119,7 @@ def main() -> None:
     # Where a 1024-pair evaluation's time goes, against the goal's budget.
     rows = controller.kernel_rows()
     y, out_mfs = rows[9], rows[10]
-    cuts = np.empty((7, BATCH))
+    cuts = np.empty((BATCH, 7))
     sums = np.empty((2, BATCH))
     stages = {
         "cut levels (steps 1-3: 14 sampled input terms, 49 rules)":
@@ -148,13 +148,13 @@ def timed(f) -> float:
 @numba.njit(fastmath={"reassoc", "nsz"}, cache=True)
 def aggregate(y, mfs, cuts, sums):
     """The part of the centroid no exact method avoids: A_k = max_j min(c_j, M_jk)
-    at every output node, with Σ A_k and Σ y_k A_k, per pair (columns of cuts)."""
-    for i in range(cuts.shape[1]):
+    at every output node, with Σ A_k and Σ y_k A_k, per pair (rows of cuts (n, 7))."""
+    for i in range(cuts.shape[0]):
         area = moment = 0.0
         for k in range(y.size):
             a = 0.0
             for j in range(7):
-                a = max(a, min(cuts[j, i], mfs[j, k]))
+                a = max(a, min(cuts[i, j], mfs[j, k]))
             area += a
             moment += y[k] * a
         sums[0, i], sums[1, i] = area, moment

@@ -475,13 +475,13 @@ def mamdani(e, e_dot, rows, u):
 
 @numba.njit(**_JIT)
 def cut_levels(e, e_dot, rows, cuts):
-    """Steps 1–3 for n pairs: cuts (7, n) written; arguments as ``mamdani``."""
+    """Steps 1–3 for n pairs: cuts (n, 7) written, pair by pair; arguments as ``mamdani``."""
     row_of, in_means, e_grid, e_terms, e_dot_grid, e_dot_terms = rows[:6]
-    mu_e, mu_e_dot, c = np.empty(7), np.empty(7), np.empty(7)
+    mu_e, mu_e_dot = np.empty(7), np.empty(7)
     for i in range(e.size):
         r = row_of[i] if row_of.size > 0 else 0
-        rule_cuts(e[i], e_dot[i], in_means[r], e_grid, e_terms[r], e_dot_grid, e_dot_terms[r], mu_e, mu_e_dot, c)
-        cuts[:, i] = c
+        rule_cuts(e[i], e_dot[i], in_means[r], e_grid, e_terms[r], e_dot_grid, e_dot_terms[r], mu_e, mu_e_dot,
+                  cuts[i])
 
 
 @numba.njit(**_JIT)
@@ -539,9 +539,9 @@ class FuzzyController:
     def cuts(self, e, e_dot):
         """Cut levels (7, ...) of the output terms NB..PB for inputs e (m), ė (m/s)."""
         e, e_dot = self._inputs(e, e_dot)
-        cuts = np.empty((7, e.size))
+        cuts = np.empty((e.size, 7))
         cut_levels(_flat(e), _flat(e_dot), self._own, cuts)
-        return cuts.reshape((7,) + e.shape)
+        return cuts.T.reshape((7,) + e.shape)
 
     def table_output(self, e, e_dot, *, check: bool = True):
         """Defuzzified u (rad) in Table 1's own sign (PB > 0); Δψ = −u.
