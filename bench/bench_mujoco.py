@@ -7,7 +7,10 @@ measured in the same run.
 Two twin figures: one ``step(k)`` call for all steps, and the closed loop's
 pattern, ``step(control_every)`` per control period (the Python call and the
 current's compiled form per call). Raw ``mj_step`` is timed both as a Python
-loop of single steps and as ``mj_step(m, d, nstep)`` in C.
+loop of single steps and as ``mj_step(m, d, nstep)`` in C, with MuJoCo's
+profiler off as the engine runs it (the baseline), and once more as a Python
+loop with the clock the ``mujoco`` bindings install at import
+(``mujoco.set_mjcb_time(None)``), as a plain script steps it.
 
 Goal: the twin ≥ 0.8 × raw ``mj_step`` (Python loop).
 """
@@ -21,7 +24,7 @@ import mujoco
 import numpy as np
 
 from twin.current import UniformCurrent
-from twin.engines.mujoco import MujocoEngine
+from twin.engines.mujoco import MujocoEngine, profiler_off
 from twin.vehicle import load_vehicle
 
 GOAL = 0.8
@@ -67,14 +70,23 @@ def main() -> None:
     def raw_in_c():
         mujoco.mj_step(model, raw, steps)
 
+    def raw_with_clock():
+        mujoco.set_mjcb_time(None)  # the bindings' clock back in mjcb_time
+        try:
+            raw_python_loop()
+        finally:
+            profiler_off()
+
     rates = {}
     for _ in range(2):  # interleaved rounds: a shared machine disturbs all figures alike
-        for name, fn in (("twin", twin_one_call), ("twin_ctl", twin_per_control), ("raw", raw_python_loop), ("raw_c", raw_in_c)):
+        for name, fn in (("twin", twin_one_call), ("twin_ctl", twin_per_control), ("raw", raw_python_loop), ("raw_c", raw_in_c),
+                         ("raw_clock", raw_with_clock)):
             rates[name] = max(rates.get(name, 0.0), best(fn, steps if name != "twin_ctl" else (steps // k) * k, args.repeats))
     base = rates["raw"]
     print(f"MuJoCo, dt = {engine.dt * 1e3:g} ms, best of {2 * args.repeats} (steps/s; ratio to raw mj_step, Python loop)")
     print(f"  raw mj_step, Python loop (baseline)         : {base:10,.0f}   1.000")
     print(f"  raw mj_step(m, d, {steps}) in C              : {rates['raw_c']:10,.0f}   {rates['raw_c'] / base:.3f}")
+    print(f"  raw mj_step, Python loop, bindings' clock   : {rates['raw_clock']:10,.0f}   {rates['raw_clock'] / base:.3f}")
     print(f"  twin with hydrodynamics, step({steps})       : {rates['twin']:10,.0f}   {rates['twin'] / base:.3f}")
     print(f"  twin with hydrodynamics, step({k}) per control: {rates['twin_ctl']:10,.0f}   {rates['twin_ctl'] / base:.3f}")
     ratio = rates["twin"] / base

@@ -244,6 +244,31 @@ def test_mujoco_warning_ends_the_divergence_error_and_is_not_printed_or_logged(t
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
+def test_mujoco_profiler_is_off_unless_the_user_installed_a_timer():
+    # The bindings' clock in mjcb_time makes MuJoCo time every stage of a
+    # step (MjData.timer); the engine clears it, and a user's timer stays.
+    model, v = load_vehicle()
+    thrust = np.array([1.0, 1.0, 0.5, 0.5, -0.5, -0.5])
+    mujoco.set_mjcb_time(None)  # the bindings' clock, as after import
+    timed = MujocoEngine(model, v, UniformCurrent((0.05, 0.02, 0.0)))
+    timed.set_thrust(thrust)
+    timed.step(200)
+    assert timed.data.timer[mujoco.mjtTimer.mjTIMER_POSITION].number > 200  # counted, as always,
+    assert timed.data.timer[mujoco.mjtTimer.mjTIMER_POSITION].duration == 0.0  # but not timed
+    ticks = iter(range(10**9))
+    mujoco.set_mjcb_time(lambda: float(next(ticks)))
+    try:
+        user = MujocoEngine(load_model(), v, UniformCurrent((0.05, 0.02, 0.0)))
+        user.set_thrust(thrust)
+        user.step(200)
+        assert user.data.timer[mujoco.mjtTimer.mjTIMER_POSITION].duration > 0.0  # the user's timer ran
+    finally:
+        mujoco.set_mjcb_time(None)
+        MujocoEngine(model, v)  # the slot cleared again for the other tests
+    # Timing changes no state: the same steps, bit for bit.
+    assert np.array_equal(user.data.qpos, timed.data.qpos) and np.array_equal(user.data.qvel, timed.data.qvel)
+
+
 def test_a_replaced_current_field_takes_effect_on_the_mujoco_twin():
     # The engine compiles a steady field once per field object: assigning a
     # new field must not keep flying the old one.

@@ -27,11 +27,20 @@ by a handler the first engine installs in MuJoCo's warning slot (unless one
 is installed already) and end the ``DivergenceError`` they come with: by
 default MuJoCo prints them and appends them to MUJOCO_LOG.TXT in the
 working directory.
+
+MuJoCo's profiler is switched off: the ``mujoco`` Python bindings install a
+clock in ``mjcb_time`` at import, so that every ``mj_step`` times its stages
+into ``MjData.timer`` (clock reads at each stage's start and end), which the
+twin never reads. The engine clears that slot unless the user has installed
+a timer (``mujoco.set_mjcb_time``); ``mujoco.set_mjcb_time(None)`` puts the
+bindings' clock back. It changes no state, only the time a step takes, for
+every ``mj_step`` of the process alike.
 """
 
 from __future__ import annotations
 
 import collections
+import ctypes
 import glob
 import os
 
@@ -58,7 +67,8 @@ def _mujoco_library() -> str:
     raise ModelError(f"the MuJoCo C library was not found in {folder}; reinstall the mujoco package")
 
 
-llvm.load_library_permanently(_mujoco_library())
+_LIBRARY = _mujoco_library()
+llvm.load_library_permanently(_LIBRARY)
 _MJ_STEP_SIG = types.void(types.voidptr, types.voidptr)  # void f(const mjModel* m, mjData* d)
 mj_step1 = types.ExternalFunction("mj_step1", _MJ_STEP_SIG)
 mj_fwdActuation = types.ExternalFunction("mj_fwdActuation", _MJ_STEP_SIG)
@@ -86,6 +96,13 @@ def _collect_mujoco_warnings() -> None:
     (a handler installed by the user is left in place)."""
     if mujoco.get_mju_user_warning() is None:
         mujoco.set_mju_user_warning(_collect_warning)
+
+
+def profiler_off() -> None:
+    """Clear MuJoCo's timer slot ``mjcb_time`` unless the user installed a
+    timer (see the module docstring)."""
+    if mujoco.get_mjcb_time() is None:
+        ctypes.c_void_p.in_dll(ctypes.CDLL(_LIBRARY), "mjcb_time").value = None
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -254,6 +271,7 @@ class MujocoEngine:
         if model.opt.integrator not in (mujoco.mjtIntegrator.mjINT_EULER, mujoco.mjtIntegrator.mjINT_IMPLICITFAST, mujoco.mjtIntegrator.mjINT_IMPLICIT):
             raise ModelError("the MuJoCo twin needs integrator Euler, implicit or implicitfast (RK4 cannot be split by mj_step1/mj_step2)")
         _collect_mujoco_warnings()
+        profiler_off()
         self.model = model
         self.vehicle = vehicle if vehicle is not None else Vehicle.from_model(model)
         self.current = current if current is not None else UniformCurrent()
