@@ -31,6 +31,7 @@ from twin.resources import DEFAULT_MJCF
 from twin.thruster import ThrusterParams, thrust_limits
 from twin.vehicle import load_vehicle
 from twin.scenario import load_scenario
+from twin.engines.mujoco import profiler_off
 
 BATCH = 1024
 DT = 0.05
@@ -83,6 +84,7 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--steps", type=int, default=100, help="control steps in the request sequence")
     args = ap.parse_args(argv)
+    profiler_off()  # raw mj_step as the twin steps it: MuJoCo's profiler off
 
     model, vehicle = load_vehicle()
     lo, hi = (np.full(6, float(x)) for x in thrust_limits(ThrusterParams.from_model(model), 12.0))

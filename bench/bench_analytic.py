@@ -19,6 +19,7 @@ import numpy as np
 from twin.current import BatchUniformCurrent, GaussMarkovCurrent, UniformCurrent
 from twin.engines.analytic import AnalyticEngine
 from twin.vehicle import load_vehicle
+from twin.engines.mujoco import profiler_off
 
 GOAL, AIM = 10.0, 16.0
 
@@ -68,6 +69,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--current", choices=("uniform", "gauss_markov", "per_vehicle"), default="uniform")
     args = ap.parse_args()
+    profiler_off()  # raw mj_step as the twin steps it: MuJoCo's profiler off
     model, vehicle = load_vehicle()
     rng = np.random.default_rng(0)
     dt = float(model.opt.timestep)

@@ -34,6 +34,7 @@ from twin.record import Recorder
 from twin.run import run_scenario
 from twin.scenario import load_scenario
 from twin.vehicle import load_model
+from twin.engines.mujoco import profiler_off
 
 
 class InterleavedBaseline:
@@ -68,6 +69,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("cases", nargs="*", default=["sine", "circle", "rectangle", "obstacles"])
     args = ap.parse_args()
+    profiler_off()  # raw mj_step as the twin steps it: MuJoCo's profiler off
     print(f"{'case':<10s} {'sim s':>7s} {'steps':>8s} {'bare s':>7s} {'twin s':>7s} {'RTF':>7s} {'× bare':>7s} "
           f"{'cpu ×':>6s} {'rec s':>7s} {'rec ×':>6s} {'cpu ×':>6s} {'file MB':>8s} {'mean |e| m':>10s} {'done':>5s}")
     with tempfile.TemporaryDirectory() as tmp:

@@ -27,6 +27,7 @@ from twin.resources import DEFAULT_MJCF
 from twin.thruster import ThrusterParams, command_for_thrust
 from twin.vehicle import load_vehicle
 from twin.scenario import load_scenario
+from twin.engines.mujoco import profiler_off
 
 PHYSICS_STEPS_PER_CONTROL_STEP = load_scenario("sine").simulation.physics_steps_per_control  # the paper cases'
 
@@ -47,6 +48,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=200)
     args = ap.parse_args()
+    profiler_off()  # raw mj_step as the twin steps it: MuJoCo's profiler off
     model, vehicle = load_vehicle(DEFAULT_MJCF)
     params = ThrusterParams.from_model(model)
     path = sine_path(2.0)

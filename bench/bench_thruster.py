@@ -30,7 +30,7 @@ import mujoco
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from twin.engines.mujoco import MujocoEngine
+from twin.engines.mujoco import MujocoEngine, profiler_off
 from twin.faults import Fault, FaultSchedule
 from twin.resources import DEFAULT_MJCF
 from twin.thruster import Battery, ThrusterBank, ThrusterParams, command_for_thrust
@@ -147,6 +147,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--accuracy", action="store_true", help="print the battery-coupling error instead")
     args = ap.parse_args()
+    profiler_off()  # raw mj_step as the twin steps it: MuJoCo's profiler off
     model, _ = load_vehicle()
     params = ThrusterParams.from_model(model)
     if args.accuracy:

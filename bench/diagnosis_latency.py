@@ -35,6 +35,7 @@ import twin.diagnosis.online as online
 from twin.faults import FAULT_KINDS
 from twin.run import run_scenario
 from twin.scenario import load_scenario, parse_scenario
+from twin.engines.mujoco import profiler_off
 
 ONSET_S = 20.0
 SEED0 = 5
@@ -198,6 +199,7 @@ def main():
     ap.add_argument("--latency-seeds", type=int, default=4, help="seeds of the latency table")
     ap.add_argument("--speed", type=float, default=0.15, help="mission speed of the latency table (m/s)")
     a = ap.parse_args()
+    profiler_off()  # raw mj_step as the twin steps it: MuJoCo's profiler off
     if a.part in ("cost", "all"):
         part_cost()
     if a.part in ("latency", "all"):
