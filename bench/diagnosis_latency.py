@@ -17,21 +17,25 @@ false alarms, weakest severity, cost.
   (goal 0), and whether the effectiveness stayed 1.
 * weakest: per kind, the smallest severity diagnosed correctly and stably
   within 5 s of onset on F1 in every one of N seeds (default 2).
-* cost: µs per control step of ``PfcmMonitor.update`` (median over a
-  60 s run, fault-free and with an entwined F1 from 20 s), with its ratio
-  to a baseline measured in the same run: one control step's physics, ten
+* cost: µs per control step of the PFCM monitor in the compiled loop — the
+  sample, its healthy expectation, the window, the classifier and the vote
+  — as the difference between a 600 s run with PFCM diagnosis and the same
+  run with the oracle (best of 5 each, interleaved; fault-free, where both
+  fly the same trajectory, and with an entwined F1 from 20 s), with its
+  ratio to a baseline measured in the same run: one control step's physics,
   raw ``mujoco.mj_step`` of the default model
-  (``twin.resources.DEFAULT_MJCF``); goal ≤ 100 µs per thruster.
+  (``twin.resources.DEFAULT_MJCF``, MuJoCo's profiler off); goal ≤ 100 µs
+  per thruster.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
 
-import twin.diagnosis.online as online
 from twin.faults import FAULT_KINDS
 from twin.run import run_scenario
 from twin.scenario import load_scenario, parse_scenario
@@ -160,24 +164,22 @@ def physics_baseline(repeats: int = 200, rounds: int = 5) -> float:
     return best
 
 
-def monitor_cost(faults=()) -> float:
-    """Median time (s) of ``PfcmMonitor.update`` per control step in a 60 s
-    run (the first 10 s, warm-up and filling windows, left out)."""
-    spent = []
-    orig = online.PfcmMonitor.update
-
-    def timed(self, t, telemetry):
-        t0 = time.perf_counter()
-        out = orig(self, t, telemetry)
-        spent.append(time.perf_counter() - t0)
-        return out
-
-    online.PfcmMonitor.update = timed
-    try:
-        run_scenario(scenario(faults, time_limit_s=60.0))
-    finally:
-        online.PfcmMonitor.update = orig
-    return float(np.median(spent[100:]))
+def monitor_cost(faults=(), rounds: int = 5) -> float:
+    """Time (s) per control step the PFCM monitor adds to the closed loop: a
+    600 s run with PFCM diagnosis minus the same run with the oracle, best of
+    ``rounds`` each, interleaved so that load from other processes falls on
+    both."""
+    pfcm = scenario(faults, time_limit_s=600.0)
+    oracle = dataclasses.replace(pfcm, diagnosis=dataclasses.replace(pfcm.diagnosis, kind="oracle"))
+    best = {"pfcm": np.inf, "oracle": np.inf}
+    for case in (pfcm, oracle):
+        run_scenario(case, time_limit_s=1.0)  # compiled core loaded, classifier trained
+    for _ in range(rounds):
+        for name, case in (("pfcm", pfcm), ("oracle", oracle)):
+            t0 = time.perf_counter()
+            result = run_scenario(case)
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return (best["pfcm"] - best["oracle"]) / result.time_s.size
 
 
 def part_cost():
@@ -187,7 +189,7 @@ def part_cost():
           f"physics) {base * 1e6:.1f} µs")
     for label, faults in (("fault-free", ()), ("entwined F1 0.8 at 20 s", (fault("entwined", 0.8),))):
         mon = monitor_cost(faults)
-        print(f"PfcmMonitor.update, {label:24s} {mon * 1e6:7.1f} µs per control step = "
+        print(f"PFCM monitor in the loop, {label:24s} {mon * 1e6:7.1f} µs per control step = "
               f"{mon * 1e6 / 6:5.1f} µs per thruster (goal ≤ 100); ratio to baseline {mon / base:6.2f}")
 
 
