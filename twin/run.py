@@ -22,7 +22,7 @@ physics between them (MuJoCo's or the analytic model's), in one compiled
 call each, back in Python only for what Python does (diagnoses confirmed,
 onsets, new thrust limits, progress, the end); ``run_batch_errors`` finds
 each vehicle's end in each block's steps. A recorder, if given, receives the control
-steps in blocks of ``RECORD_BLOCK`` as they happen, and every step before an
+steps in blocks of ``BLOCK_STEPS`` as they happen, and every step before an
 event or a failure first, so an interrupted run leaves everything simulated
 so far.
 """
@@ -54,8 +54,7 @@ from twin.thruster import ThrusterBank, ThrusterParams, raise_for_bank_status, r
 from twin.vehicle import fleet_model, load_vehicle
 
 SURFACED_DEPTH_M = 0.3
-RECORD_BLOCK = 64  # control steps handed to a recorder at once (run_scenario)
-UNRECORDED_BLOCK = 1024  # control steps per compiled block without a recorder
+BLOCK_STEPS = 1024  # control steps per compiled block of run_scenario, handed to a recorder as each completes
 NOISE_BLOCK = 1024  # control steps of telemetry noise drawn at once
 BATCH_BLOCK = 128  # control steps per compiled block of run_batch_errors at most (its end may run ahead by one)
 BATCH_BLOCK_CELLS = 65536  # vehicles × control steps per block of run_batch_errors at most (memory)
@@ -352,10 +351,9 @@ def run_scenario(scenario, *, engine: str | None = None, recorder=None, time_lim
         steps += k
         loop.clear_block()
 
-    rows = RECORD_BLOCK if recorder is not None else UNRECORDED_BLOCK
     try:
         while True:
-            why = loop.run_block(rows, limit, sim.stop == "end_of_path", next_progress)
+            why = loop.run_block(BLOCK_STEPS, limit, sim.stop == "end_of_path", next_progress)
             take()
             if why == TIME_REACHED:
                 progress(loop.time, wallclock.perf_counter() - t0, e_abs_sum / max(steps, 1))
