@@ -226,7 +226,7 @@ class Path:
 # segment_lengths, tangents (k−1, 2), normals (k−1, 2), headings (k−1,)).
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def segment_of(stations, s):
     """Index of the segment holding station s (m): the last i with
     stations[i] ≤ s, within [0, k − 2] (a vertex belongs to the segment that
@@ -243,7 +243,7 @@ def _segments_of(stations, s):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def distance2_to_segment(x, y, k, points, tangents, lengths):
     """Squared distance (m²) from the point (x, y) to segment k:
     |r − τ t|² with r = p − a_k, τ = clip(r · t, 0, L_k)."""
@@ -256,7 +256,7 @@ def distance2_to_segment(x, y, k, points, tangents, lengths):
     return dx * dx + dy * dy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def nearest_segment(x, y, lo, hi, points, tangents, lengths):
     """The segment among lo..hi (inclusive) closest to (x, y), and its squared
     distance (m²); a tie goes to the first."""
@@ -269,7 +269,7 @@ def nearest_segment(x, y, lo, hi, points, tangents, lengths):
     return best, best_d2
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def closest_segment(x, y, guess, local, ahead, behind, jump, geo):
     """The segment the point (x, y) projects onto. Global (every segment)
     unless ``local``; then the segments holding stations
@@ -291,7 +291,7 @@ def closest_segment(x, y, guess, local, ahead, behind, jump, geo):
     return seg
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def project_point(x, y, guess, local, ahead, behind, jump, geo):
     """Closest-point projection of the NED point (x, y) (m), see
     :meth:`Path.project`: (station, along, e, n_x, n_y, ψ_path, segment).

@@ -277,16 +277,19 @@ if FAULT_KINDS != ("normal", "motor_fault", "entwined", "blade_damage", "stuck",
 
 # Division by zero gives inf/nan as in IEEE arithmetic (the Riccati solution's limits rely on it).
 _njit = numba.njit(cache=True, error_model="numpy")
+# Kernels that allocate nothing, without numba's reference counting: every
+# array argument and view would otherwise cost two atomic operations a call.
+_leaf = numba.njit(cache=True, error_model="numpy", _nrt=False)
 
 
-@_njit
+@_leaf
 def _duty(P, u):
     """ESC duty law: d = sgn(u)·clip((|u| − u_db)/(1 − u_db), 0, 1)^γ."""
     a = min(max((abs(u) - P[P_DB]) / (1.0 - P[P_DB]), 0.0), 1.0) ** P[P_GAMMA]
     return a if u > 0.0 else (-a if u < 0.0 else 0.0)
 
 
-@_njit
+@_leaf
 def _command_of_duty(P, d):
     """Inverse duty law: u = sgn(d)·(u_db + (1 − u_db)·|d|^(1/γ)), d clipped to [−1, 1]; d = 0 → 0."""
     d = min(max(d, -1.0), 1.0)
@@ -296,7 +299,7 @@ def _command_of_duty(P, d):
     return u if d > 0.0 else -u
 
 
-@_njit
+@_leaf
 def _fault_row(P, sev, e):
     """Effective parameters e of one thruster at severities sev (module docstring):
     K·k, R/k² (k = 1 − 0.82 s_motor); K_T·(1 − 0.3 s_ent)(1 − 0.7 s_blade);
@@ -315,7 +318,7 @@ def _fault_row(P, sev, e):
     e[E_SIGMA] = 1.0 - sev[S_IDLING]
 
 
-@_njit
+@_leaf
 def _ramped(s_max, onset, ramp, t):
     """Severity at time t (s) of a fault reaching s_max at onset + ramp, linearly from onset."""
     if t < onset:
@@ -325,7 +328,7 @@ def _ramped(s_max, onset, ramp, t):
     return s_max
 
 
-@_njit
+@_leaf
 def _rotor_coefficients(P, e, duty, V, sign, va):
     """(A, B, C) of J_r dx/dt = −A x² − B x + C for x = sign·ω ≥ 0 (the rotor
     equation on one side of ω = 0) at duty d, terminal voltage V, inflow va:
@@ -341,13 +344,13 @@ def _rotor_coefficients(P, e, duty, V, sign, va):
     return A, B, C
 
 
-@_njit
+@_leaf
 def _upper_root(A, B, C, sq):
     """Larger root of A x² + B x − C = 0, sq = √(B² + 4AC), in the cancellation-free form."""
     return 2.0 * C / (B + sq) if B >= 0.0 else (sq - B) / (2.0 * A)
 
 
-@_njit
+@_leaf
 def _riccati(x0, A, B, C, J, h):
     """Exact solution of J x' = −A x² − B x + C from x0 ≥ 0 over time h (s).
 
@@ -380,13 +383,13 @@ def _riccati(x0, A, B, C, J, h):
     return -c + w * math.tan(th0 - A * w * h / J), (math.inf if math.isnan(t_zero) else t_zero)
 
 
-@_njit
+@_leaf
 def _rate(A, B, C, J):
     """Linearised rate (1/s) of J x' = −A x² − B x + C at its target: √(B² + 4A·max(C, 0))/J."""
     return math.sqrt(B * B + 4.0 * A * max(C, 0.0)) / J
 
 
-@_njit
+@_leaf
 def _advance_rotor(P, e, omega, duty, V, va, h):
     """Rotor speed ω (rad/s, signed) after h (s) at constant duty, terminal
     voltage V and inflow va, exact: the Riccati solution on the side of ω = 0
@@ -405,7 +408,7 @@ def _advance_rotor(P, e, omega, duty, V, va, h):
     return -sign * max(x, 0.0), _rate(A, B, C, P[P_J])
 
 
-@_njit
+@_leaf
 def _hold_weight(x):
     """w(x) = e⁻ˣ(x − 1 + e⁻ˣ)/(1 − e⁻ˣ)² (see ``ThrusterBank.step``); 1/2 − x/6 below x = 1e-3."""
     if x < 1e-3:
@@ -414,7 +417,7 @@ def _hold_weight(x):
     return E * (x - 1.0 + E) / ((1.0 - E) * (1.0 - E))
 
 
-@_njit
+@_leaf
 def _current_law(e, duty, omega):
     """(a, b) of the supply current I = a·V + b at terminal voltage V, duty d and
     rotor speed ω: I = d·I_m = d (d V − K ω)/R, a = d²/R, b = −d K ω/R; (0, 0) on an open bridge."""
@@ -423,7 +426,7 @@ def _current_law(e, duty, omega):
     return duty * duty / e[E_R], -(duty * e[E_K] * omega / e[E_R])
 
 
-@_njit
+@_leaf
 def _bus_voltages(bat, eff, duty, omega, v_term):
     """Terminal voltages v_term (written) and the bus voltage (returned) of the
     thrusters on one battery at rotor speeds omega, exact: with I_j = a_j V_j + b_j
@@ -442,7 +445,7 @@ def _bus_voltages(bat, eff, duty, omega, v_term):
     return v_bus
 
 
-@_njit
+@_leaf
 def _outputs(P, e, omega, duty, V, va):
     """(thrust N, torque N·m, supply current A) at rotor speed ω, duty d, terminal
     voltage V and inflow va: open-water law at the propeller speed n_p = σ|ω|/2π,
@@ -459,7 +462,7 @@ def _outputs(P, e, omega, duty, V, va):
     return thrust, torque, a * V + b
 
 
-@_njit
+@_leaf
 def _steady_omega(P, e, duty, V, va):
     """Steady rotor speed (rad/s) reached from rest at constant duty, V, va: the
     positive root of A x² + B x − C = 0 on the side the duty drives (0 if C ≤ 0)."""
@@ -470,7 +473,7 @@ def _steady_omega(P, e, duty, V, va):
     return sign * _upper_root(A, B, C, math.sqrt(B * B + 4.0 * A * C))
 
 
-@_njit
+@_leaf
 def healthy_command(P, T, V, va):
     """Normalised command giving thrust T (N) in steady state at terminal voltage V,
     inflow va (healthy): n from |T| = K_T ρ D⁴ n² − K_T ρ D³ (sgn·va/J0_T) n, the
@@ -494,7 +497,7 @@ def healthy_command(P, T, V, va):
 # Loops over flat arrays (the Python functions below reshape).
 
 
-@_njit
+@_leaf
 def check_inputs(V, x):
     """0 if every supply voltage V is in (0, ∞) and every x finite; else 1 (V) or 2 (x)."""
     for i in range(V.size):
@@ -663,7 +666,7 @@ def _bank_step(P, bat, schedule, t, dt, eff, omega, command, inflow):
     return out, v_bus, status
 
 
-@_njit
+@_leaf
 def _add_noise(z, sigma, V, I, n):
     """Telemetry in place of the standard normal draws z (3, n_vehicles, 6):
     z ← (V, I, n) + σ·z, σ = (σ_V, σ_I, σ_n)."""

@@ -226,7 +226,7 @@ def _free_pinv(M, side, store, known):
     return store[key]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def _step_to_limit(f, p, lo, hi, tiny):
     """(α, j): the longest step α ∈ [0, 1) along p before f + α p meets a
     limit, and the blocking variable j; α ≥ 1 when the full step fits.
@@ -245,7 +245,7 @@ def _step_to_limit(f, p, lo, hi, tiny):
     return alpha, j
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def _take_step(f, p, side, lo, hi, scale):
     """f ← f + α p (``_step_to_limit``, tiny = 1e-13 · scale); a blocking
     variable is put on its limit and held (side −1 at lo, +1 at hi).
@@ -264,7 +264,7 @@ def _take_step(f, p, side, lo, hi, scale):
     return False
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def _release(g, side, lo, hi, tol):
     """At a sub-problem optimum with gradient g of the Lagrangian over the
     free set: a held limit whose multiplier has the wrong sign (g_i < −tol
@@ -282,7 +282,7 @@ def _release(g, side, lo, hi, tol):
     return False
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def _residual(A, f, b, res):
     """res ← A f − b."""
     for i in range(A.shape[0]):
@@ -380,14 +380,14 @@ def _least_norm(E, f, side, lo, hi, max_iter, store, known):
     return False
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def _side_of(f, lo, hi, side):
     """side_i ← −1 where f_i ≤ lo_i, +1 where f_i ≥ hi_i, 0 else."""
     for i in range(f.size):
         side[i] = -1 if f[i] <= lo[i] else (1 if f[i] >= hi[i] else 0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def _deliver(B_k, rows, f, tau, wrench):
     """wrench ← B_k f (6,) for thrust f (m,); returns whether it reproduces
     tau on the weighted rows: max_{i ∈ rows} |wrench_i − τ_i| ≤
@@ -643,7 +643,7 @@ class Allocator:
         return warm[1:]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, _nrt=False)  # allocates nothing: no reference counts
 def rows_differ(a, b):
     """Whether two (n, m) arrays differ in shape or in any element."""
     if a.shape != b.shape:

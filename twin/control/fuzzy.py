@@ -258,16 +258,19 @@ def _check_widths(name, value, unit) -> tuple[float, ...]:
 
 _EPS = float(np.finfo(float).eps)
 _JIT = dict(cache=True, error_model="numpy")  # IEEE division: no ZeroDivisionError checks
+# Kernels that allocate nothing, without numba's reference counting: every
+# array argument and view would otherwise cost two atomic operations a call.
+_LEAF = dict(_JIT, _nrt=False)
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_LEAF)
 def gaussian(x, mean, sigma):
     """Gaussian membership exp(−(x − mean)² / (2 σ²)) of one x (x, mean, σ
     in one unit), in scikit-fuzzy's operation order."""
     return np.exp(-((x - mean) ** 2.0) / (2.0 * sigma**2.0))
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_LEAF)
 def grid_cell(x, grid):
     """Index k of the cell [grid[k], grid[k+1]] of the uniform grid (K,) that
     holds x ∈ [grid[0], grid[-1]] (a node may land in either neighbouring
@@ -276,7 +279,7 @@ def grid_cell(x, grid):
     return min(int((x - grid[0]) / step), grid.size - 2)
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_LEAF)
 def sample_terms(grid, means, sigmas, table):
     """The 7 Gaussian terms (means, sigmas (7,), the grid's unit) sampled on
     the grid (K,), node by node: table[k, i] = μ_i(grid[k]) (K, 7) written —
@@ -286,7 +289,7 @@ def sample_terms(grid, means, sigmas, table):
             table[k, i] = gaussian(grid[k], means[i], sigmas[i])
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_LEAF)
 def fuzzify(x, grid, table, mu):
     """Step 2: memberships mu (7,) of x in the terms sampled on the uniform
     grid (``sample_terms``' table (K, 7)): in the cell [x0, x1] holding x,
@@ -299,7 +302,7 @@ def fuzzify(x, grid, table, mu):
         mu[i] = f0 + (table[k + 1, i] - f0) * t
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_LEAF)
 def fire_rules(mu_e, mu_e_dot, cuts):
     """Step 3: cut c_j (7,) of each output term NB..PB, the max over the
     Table 1 rules (a, b) with consequent j of min(μ_e[a], μ_ė[b])."""
@@ -310,7 +313,7 @@ def fire_rules(mu_e, mu_e_dot, cuts):
         cuts[j] = c
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_LEAF)
 def rule_cuts(e, e_dot, means, e_grid, e_terms, e_dot_grid, e_dot_terms, mu_e, mu_e_dot, cuts):
     """Steps 1–3 for one pair e (m), ė (m/s): cuts (7,) of the output terms.
 
@@ -324,7 +327,7 @@ def rule_cuts(e, e_dot, means, e_grid, e_terms, e_dot_grid, e_dot_terms, mu_e, m
     fire_rules(mu_e, mu_e_dot, cuts)
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_LEAF)
 def _rise_cell(m, c, k, p):
     """Cell [k, k+1] left of the peak node p where the sampled MF m rises
     through c: the last k < p with m[k] < c (−1 when m ≥ c from node 0 on),
@@ -337,7 +340,7 @@ def _rise_cell(m, c, k, p):
     return k
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_LEAF)
 def _fall_cell(m, c, k, p):
     """Cell [k, k+1] right of the peak node p where m falls through c: the
     first k ≥ p with m[k+1] < c (K − 1 when m ≥ c up to the last node),
@@ -351,7 +354,7 @@ def _fall_cell(m, c, k, p):
     return k
 
 
-@numba.njit(fastmath={"reassoc", "nsz"}, **_JIT)
+@numba.njit(fastmath={"reassoc", "nsz"}, **_LEAF)
 def centroid(y, mfs, means, widths, peaks, cuts, agg, cells, zs):
     """Steps 4–5: centroid u (y's unit) of A(x) = max_j min(c_j, M_j(x)).
 
@@ -434,7 +437,7 @@ def centroid(y, mfs, means, widths, peaks, cuts, agg, cells, zs):
     return moment / max(area, _EPS)
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_LEAF)
 def peak_nodes(y, means, peaks):
     """peaks (7,) written: the node of the uniform grid y nearest each of
     the 7 means (clipped to the grid)."""
@@ -484,7 +487,7 @@ def cut_levels(e, e_dot, rows, cuts):
                   cuts[i])
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_LEAF)
 def sample_inputs(means, widths, e_grid, e_dot_grid, e_terms, e_dot_terms):
     """The input terms of m rows of means and widths (m, 14) [λ, β] sampled
     on their grids: e_terms (m, K_e, 7), e_dot_terms (m, K_ė, 7) written
@@ -494,7 +497,7 @@ def sample_inputs(means, widths, e_grid, e_dot_grid, e_terms, e_dot_terms):
         sample_terms(e_dot_grid, means[r, 7:], widths[r, 7:], e_dot_terms[r])
 
 
-@numba.njit(**_JIT)
+@numba.njit(**_LEAF)
 def sample_outputs(means, widths, y, out_mfs, peaks):
     """The output terms of m rows of means and widths (m, 7) [γ] sampled on
     y: out_mfs (m, 7, K) and peaks (m, 7) (``peak_nodes``) written."""

@@ -38,6 +38,9 @@ from twin.errors import DataError, ParameterError
 D2_FLOOR = 1e-12
 
 _njit = numba.njit(cache=True, error_model="numpy")
+# Kernels that allocate nothing, without numba's reference counting: every
+# array argument and view would otherwise cost two atomic operations a call.
+_leaf = numba.njit(cache=True, error_model="numpy", _nrt=False)
 
 
 # --------------------------------------------------------------------------
@@ -46,7 +49,7 @@ _njit = numba.njit(cache=True, error_model="numpy")
 # --------------------------------------------------------------------------
 
 
-@_njit
+@_leaf
 def _squared_distances_of(x, V, floor, d2):
     """D²_i = max(Σ_j (x_j − v_ij)², floor) of one point x (d,) to centres V (c, d), into d2 (c,)."""
     for i in range(V.shape[0]):
@@ -56,7 +59,7 @@ def _squared_distances_of(x, V, floor, d2):
         d2[i] = max(s, floor)
 
 
-@_njit
+@_leaf
 def _memberships_of(d2, m, u):
     """Eq. 15 for one point, into u (c,): u_i = w_i / Σ_j w_j with w_i =
     (D²_i / min_j D²_j)^(−1/(m−1)) (≤ 1: large exponents underflow to 0,
@@ -78,7 +81,7 @@ def _memberships_of(d2, m, u):
         u[i] /= total
 
 
-@_njit
+@_leaf
 def _typicalities_of(d2, b_over_gamma, eta, t):
     """Eq. 16 for one point, into t (c,): t_i = 1 / (1 + (D²_i · b/γ_i)^{1/(η−1)})."""
     for i in range(d2.size):

@@ -144,6 +144,9 @@ W_SPEED, W_SPEED_HAT, W_CURRENT, W_CURRENT_HAT, W_COMMAND, W_VOLTAGE, W_INFLOW =
 T_EPS, T_EPS_SCALE, T_LOAD, T_PROP, T_EXPECTED = range(5)
 
 _njit = numba.njit(cache=True, error_model="numpy")
+# Kernels that allocate nothing, without numba's reference counting: every
+# array argument and view would otherwise cost two atomic operations a call.
+_leaf = numba.njit(cache=True, error_model="numpy", _nrt=False)
 
 
 def _detection(noise: TelemetryNoise, tolerance=MODEL_TOLERANCE, current_floor_A: float = WINDOW_CURRENT_FLOOR_A):
@@ -151,7 +154,7 @@ def _detection(noise: TelemetryNoise, tolerance=MODEL_TOLERANCE, current_floor_A
     return np.array([noise.speed_rps, noise.current_A, tolerance[0], tolerance[1], current_floor_A], dtype=float)
 
 
-@_njit
+@_leaf
 def _window_ratios(det, L, sum_abs_n, d_n, sum_i_hat, d_i, rho, var):
     """Residual ratios of a window of L samples from its sums Σ|n̂|, Σ s(n − n̂),
     ΣÎ, Σ(I − Î), into rho (2,) = (ρ_n, ρ_I) and var (2,); returns χ².
@@ -168,7 +171,7 @@ def _window_ratios(det, L, sum_abs_n, d_n, sum_i_hat, d_i, rho, var):
     return (rho[0] - 1.0) ** 2 / var[0] + (rho[1] - 1.0) ** 2 / var[1]
 
 
-@_njit
+@_leaf
 def _window_tails(det, n, n_hat, i, i_hat, rho, var, chi2):
     """``_window_ratios`` of every tail L = 1..W of a newest-first window
     (speed n, expected n̂ in r/s, supply current I, expected Î in A, (W,)),
@@ -183,13 +186,13 @@ def _window_tails(det, n, n_hat, i, i_hat, rho, var, chi2):
         chi2[k] = _window_ratios(det, k + 1.0, sum_abs_n, d_n, sum_i_hat, d_i, rho[k], var[k])
 
 
-@_njit
+@_leaf
 def _window_tails_rows(det, n, n_hat, i, i_hat, rho, var, chi2):
     for r in range(n.shape[0]):
         _window_tails(det, n[r], n_hat[r], i[r], i_hat[r], rho[r], var[r], chi2[r])
 
 
-@_njit
+@_leaf
 def _load_terms_of(P, sigma_current, sigma_speed, u, V, I, n, va, n_hat, terms):
     """Load terms of one sample into terms (5,) (indices T_*; see ``load_terms``):
     ε = d²V − R·I − K·d·ω and its scale d²V (V); Q_L = s·K·I_m − Q_c − B_v|ω|,
@@ -215,13 +218,13 @@ def _load_terms_of(P, sigma_current, sigma_speed, u, V, I, n, va, n_hat, terms):
     terms[T_EXPECTED] = KQ * rho * D**5 * n_hat**2
 
 
-@_njit
+@_leaf
 def _load_terms_rows(P, sigma_current, sigma_speed, u, V, I, n, va, n_hat, terms):
     for k in range(u.size):
         _load_terms_of(P, sigma_current, sigma_speed, u[k], V[k], I[k], n[k], va[k], n_hat[k], terms[k])
 
 
-@_njit
+@_leaf
 def _features_of(sums, features):
     """Classification features of a window from its load-term sums (5,), into
     features (2,): motor-line residual Σε/max(Σd²V, 1e-12) and load share
@@ -230,13 +233,13 @@ def _features_of(sums, features):
     features[1] = sums[T_LOAD] / (abs(sums[T_LOAD]) + sums[T_PROP] + LOAD_SHARE_FLOOR * max(sums[T_EXPECTED], 1e-12))
 
 
-@_njit
+@_leaf
 def _features_rows(sums, features):
     for k in range(sums.shape[0]):
         _features_of(sums[k], features[k])
 
 
-@_njit
+@_leaf
 def _predict_of(x, mean, scale, centres_z, b_over_gamma, m, eta, z, d2, u, t):
     """Memberships u (c,, Eq. 15) and typicalities t (c,, Eq. 16) of one
     feature point x (2,) against the prototypes, in the standardised space
@@ -256,7 +259,7 @@ def _predict_rows(X, mean, scale, centres_z, b_over_gamma, m, eta, U, T):
         _predict_of(X[k], mean, scale, centres_z, b_over_gamma, m, eta, z, d2, U[k], T[k])
 
 
-@_njit
+@_leaf
 def _argmax(x):
     """Index of the first largest entry (the first NaN if any), as numpy.argmax."""
     best = 0
@@ -268,7 +271,7 @@ def _argmax(x):
     return best
 
 
-@_njit
+@_leaf
 def _max(x):
     """Largest entry (NaN if any), as numpy.max."""
     best = x[0]
@@ -280,7 +283,7 @@ def _max(x):
     return best
 
 
-@_njit
+@_leaf
 def _informative(n, n_hat, I, i_hat, u, min_speed):
     """A sample carries information about a fault: finite telemetry and
     expectation, |n̂| ≥ min_speed (r/s) and n̂ of the command's sign."""
@@ -289,7 +292,7 @@ def _informative(n, n_hat, I, i_hat, u, min_speed):
     return abs(n_hat) >= min_speed and ((n_hat > 0.0 and u > 0.0) or (n_hat < 0.0 and u < 0.0))
 
 
-@_njit
+@_leaf
 def _healthy_steady(P, e, u, V, va):
     """Healthy steady state of one thruster (``twin.thruster.steady_state``):
     (speed r/s, supply current A) at command u, terminal voltage V, inflow va;
@@ -303,7 +306,7 @@ def _healthy_steady(P, e, u, V, va):
 EXPECT_STEADY, EXPECT_GIVEN, EXPECT_RESCALED = range(3)
 
 
-@_njit
+@_leaf
 def _monitor_sample(P, healthy, expect, gap_V, command, supply, voltage, current, speed, inflow, n_hat, i_hat,
                     v_hat, sample):
     """One control step's sample (7, n), columns W_*, of n thrusters.
